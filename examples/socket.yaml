@@ -1,0 +1,16 @@
+# A ball (r = 5 mm) in a concave spherical socket (radius gap 0.3 mm), pressed with 10 N.
+# Expected rest: K x = 10 N -> x = 0.01 mm, centred.
+name: socket
+integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.5, output_dt: 0.01}
+bodies:
+  socket:
+    mesh: {primitive: socket, radius: 8, inner_radius: 5.3, subdivisions: 4}
+    fixed: true
+  ball:
+    mesh: {primitive: sphere, radius: 5, subdivisions: 4}
+    density: 1.9
+    position: [0.05, -0.03, -0.28]
+contacts:
+  - {name: ball_socket, bodies: [ball, socket], stiffness: 1000, exponent: 1, damping: 1}
+loads:
+  - {type: point_force, body: ball, point: [0, 0, 0], direction: [0, 0, -1], frame: world, value: 10}

@@ -1,0 +1,155 @@
+"""Contact meshes: the per-body arrays the contact kernels read (vertices, faces,
+normals, AABB tree, adjacency), built once at compile time in the body frame.
+
+A `ContactMesh` is immutable after construction; `arrays()` returns the tuple the
+numba kernels take (see `MESH_FIELDS` for its order and shapes).
+"""
+from __future__ import annotations
+
+import numpy as np
+
+LEAF_SIZE = 4  # triangles per BVH leaf: small leaves keep the contact cost near the patch size
+
+# Order and shapes of the tuple handed to numba kernels.
+MESH_FIELDS = (
+    "vert",       # (nv, 3) float64  vertex positions, body frame (mm)
+    "face",       # (nf, 3) int64    vertex indices, counter-clockwise seen from outside
+    "face_n",     # (nf, 3) float64  unit outward normals
+    "node_c",     # (nn, 3) float64  OBB centres
+    "node_ax",    # (nn, 3, 3) float64  OBB axes as rows (unit, orthogonal)
+    "node_h",     # (nn, 3) float64  OBB half extents along those axes
+    "node_left",  # (nn,)   int64    left child, -1 for a leaf
+    "node_right", # (nn,)   int64    right child, -1 for a leaf
+    "node_start", # (nn,)   int64    first entry of the leaf in `tri_order`
+    "node_count", # (nn,)   int64    number of triangles in the leaf (0 for inner nodes)
+    "tri_order",  # (nf,)   int64    triangle indices grouped by leaf
+    "vv_adr",     # (nv+1,) int64    CSR offsets of vertex -> neighbour vertices
+    "vv_idx",     # (nvv,)  int64    neighbour vertex indices
+    "vt_adr",     # (nv+1,) int64    CSR offsets of vertex -> incident triangles
+    "vt_idx",     # (nvt,)  int64    incident triangle indices
+)
+
+
+def _csr(rows: np.ndarray, cols: np.ndarray, n: int):
+    order = np.lexsort((cols, rows))
+    rows, cols = rows[order], cols[order]
+    keep = np.ones(len(rows), bool)
+    keep[1:] = (rows[1:] != rows[:-1]) | (cols[1:] != cols[:-1])
+    rows, cols = rows[keep], cols[keep]
+    adr = np.zeros(n + 1, np.int64)
+    np.add.at(adr, rows + 1, 1)
+    return np.cumsum(adr), cols.astype(np.int64)
+
+
+def build_bvh(vert: np.ndarray, face: np.ndarray):
+    """Median-split AABB tree over triangles. Returns node arrays and tri_order."""
+    tri = vert[face]                       # (nf, 3, 3)
+    tmin, tmax = tri.min(axis=1), tri.max(axis=1)
+    cen = tri.mean(axis=1)
+    nf = len(face)
+    order = np.arange(nf, dtype=np.int64)
+    nmin, nmax, left, right, start, count = [], [], [], [], [], []
+    stack = [(0, nf, -1, 0)]  # (lo, hi, parent, is_right)
+    while stack:
+        lo, hi, parent, is_right = stack.pop()
+        idx = order[lo:hi]
+        node = len(nmin)
+        nmin.append(tmin[idx].min(axis=0))
+        nmax.append(tmax[idx].max(axis=0))
+        left.append(-1)
+        right.append(-1)
+        start.append(lo)
+        count.append(0)
+        if parent >= 0:
+            (right if is_right else left)[parent] = node
+        if hi - lo <= LEAF_SIZE:
+            count[node] = hi - lo
+            continue
+        c = cen[idx]
+        axis = int(np.argmax(c.max(axis=0) - c.min(axis=0)))
+        srt = idx[np.argsort(c[:, axis], kind="stable")]
+        order[lo:hi] = srt
+        mid = (lo + hi) // 2
+        stack.append((mid, hi, node, 1))
+        stack.append((lo, mid, node, 0))
+    return (np.array(nmin), np.array(nmax), np.array(left, np.int64), np.array(right, np.int64),
+            np.array(start, np.int64), np.array(count, np.int64), order)
+
+
+def node_obbs(vert, face, order, start, count, left, right):
+    """Oriented boxes per node (principal axes of the node's vertices).
+
+    Why OBBs: facing articular surfaces are nearly conforming, so axis-aligned boxes of
+    neighbouring patches overlap across the whole joint; boxes aligned with the surface
+    are thin and separate as soon as the surfaces do.
+    """
+    nn = len(start)
+    c = np.zeros((nn, 3))
+    ax = np.zeros((nn, 3, 3))
+    h = np.zeros((nn, 3))
+    # leaf ranges: an inner node covers the span of its leaves in `order`
+    lo = start.copy()
+    hi = start + count
+    for i in range(nn - 1, -1, -1):  # children come after parents in the build order
+        if count[i] == 0:
+            lo[i] = min(lo[left[i]], lo[right[i]])
+            hi[i] = max(hi[left[i]], hi[right[i]])
+    for i in range(nn):
+        pts = vert[np.unique(face[order[lo[i]:hi[i]]])]
+        mu = pts.mean(axis=0)
+        cov = np.cov((pts - mu).T) if len(pts) > 1 else np.eye(3)
+        _, vecs = np.linalg.eigh(cov)
+        axes = vecs.T[::-1].copy()          # rows, largest spread first
+        if np.linalg.det(axes) < 0:
+            axes[2] *= -1
+        proj = (pts - mu) @ axes.T
+        pmin, pmax = proj.min(axis=0), proj.max(axis=0)
+        c[i] = mu + ((pmin + pmax) / 2) @ axes
+        ax[i] = axes
+        h[i] = (pmax - pmin) / 2 + 1e-9
+    return c, ax, h
+
+
+class ContactMesh:
+    """A closed triangle mesh in its body frame with the structures contact needs."""
+
+    def __init__(self, vertices, faces, name: str = "mesh"):
+        vert = np.ascontiguousarray(vertices, dtype=np.float64)
+        face = np.ascontiguousarray(faces, dtype=np.int64)
+        if vert.ndim != 2 or vert.shape[1] != 3 or face.ndim != 2 or face.shape[1] != 3:
+            raise ValueError(f"{name}: vertices must be (n,3) and faces (m,3)")
+        self.name = name
+        self.vert = vert
+        self.face = face
+        e1 = vert[face[:, 1]] - vert[face[:, 0]]
+        e2 = vert[face[:, 2]] - vert[face[:, 0]]
+        n = np.cross(e1, e2)
+        area2 = np.linalg.norm(n, axis=1)
+        self.face_n = n / np.where(area2 > 0, area2, 1.0)[:, None]
+        self.volume = float(np.einsum("ij,ij->i", vert[face[:, 0]], n).sum() / 6.0)
+        if self.volume <= 0:
+            raise ValueError(f"{name}: mesh has non-positive volume {self.volume:.3g} mm^3 "
+                             "(inward normals or not closed)")
+        (node_min, node_max, self.node_left, self.node_right,
+         self.node_start, self.node_count, self.tri_order) = build_bvh(vert, face)
+        self.node_c, self.node_ax, self.node_h = node_obbs(vert, face, self.tri_order,
+                                                           self.node_start, self.node_count,
+                                                           self.node_left, self.node_right)
+        nv = len(vert)
+        a, b, c = face[:, 0], face[:, 1], face[:, 2]
+        rows = np.concatenate([a, b, b, c, c, a])
+        cols = np.concatenate([b, a, c, b, a, c])
+        self.vv_adr, self.vv_idx = _csr(rows, cols, nv)
+        tid = np.arange(len(face), dtype=np.int64)
+        self.vt_adr, self.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
+
+    @classmethod
+    def from_trimesh(cls, mesh, name: str = "mesh") -> "ContactMesh":
+        return cls(mesh.vertices, mesh.faces, name=name)
+
+    @property
+    def n_faces(self) -> int:
+        return len(self.face)
+
+    def arrays(self) -> tuple:
+        return tuple(getattr(self, f) for f in MESH_FIELDS)

@@ -1,0 +1,81 @@
+"""ADAMS-style contact force of each overlap piece (MODEL.md section 2).
+
+For a piece with closest surface points P1 (body 1) and P2 (body 2), x = |P1 P2| and
+n = unit(P1 -> P2) (pushes body 1 out of body 2):
+    x_dot = (v2(P2) - v1(P1)) . n      (> 0 while penetrating)
+    F     = max(0, K x^e + C x_dot)    N; K N/mm^e, C N s/mm; no adhesion
+applied +F n at P1 on body 1 and -F n at P2 on body 2. Optional regularised Coulomb
+friction (default off: cartilage is nearly frictionless):
+    F_t = -mu F tanh(|v_t| / v_s) v_t/|v_t| on body 1 (opposite on body 2).
+Potential used for energy checks: K x^(e+1) / (e+1) (N mm).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
+
+
+@njit(cache=True)
+def _cross(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, x, rot, v, w, f, tau, pieces_out):
+    """Add the contact loads of one pair into f, tau. pieces_out (MAX_PIECES, PIECE_COLS + 2)
+    receives each piece in world coordinates plus its force and x_dot.
+    Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
+    """
+    R1 = rot[i1]
+    R2 = rot[i2]
+    Rr = R1.T @ R2
+    tr = R1.T @ (x[i2] - x[i1])
+    raw = np.zeros((MAX_PIECES, PIECE_COLS))
+    npc, status = overlap_pieces(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64))
+    ftot = 0.0
+    depth = 0.0
+    vol = 0.0
+    energy = 0.0
+    for k in range(npc):
+        c = x[i1] + R1 @ raw[k, 1:4]
+        p1 = x[i1] + R1 @ raw[k, 4:7]
+        p2 = x[i1] + R1 @ raw[k, 7:10]
+        n = R1 @ raw[k, 10:13]
+        xd = raw[k, 13]
+        r1 = p1 - x[i1]
+        r2 = p2 - x[i2]
+        v1 = v[i1] + _cross(w[i1], r1)
+        v2 = v[i2] + _cross(w[i2], r2)
+        dv = v2 - v1
+        xdot = dv @ n
+        F = K * xd ** e + C * xdot
+        if F < 0.0:
+            F = 0.0
+        Fv = F * n
+        if mu > 0.0 and F > 0.0:
+            vt = -(dv - xdot * n)      # velocity of body 1 relative to body 2, tangential
+            s = math.sqrt(vt @ vt)
+            if s > 1e-12:
+                Fv -= mu * F * math.tanh(s / vs) * vt / s
+        f[i1] += Fv
+        tau[i1] += _cross(r1, Fv)
+        f[i2] -= Fv
+        tau[i2] -= _cross(r2, Fv)
+        pieces_out[k, 0] = raw[k, 0]
+        pieces_out[k, 1:4] = c
+        pieces_out[k, 4:7] = p1
+        pieces_out[k, 7:10] = p2
+        pieces_out[k, 10:13] = n
+        pieces_out[k, 13] = xd
+        pieces_out[k, 14] = raw[k, 14]
+        pieces_out[k, 15] = F
+        pieces_out[k, 16] = xdot
+        ftot += F
+        depth = max(depth, xd)
+        vol += raw[k, 0]
+        energy += K * xd ** (e + 1.0) / (e + 1.0)
+    return npc, status, ftot, depth, vol, energy

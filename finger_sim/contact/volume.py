@@ -1,0 +1,766 @@
+"""Overlap pieces of two closed triangle meshes: volume, centroid, closest surface points.
+
+Works on concave meshes as they are. For meshes A and B (body frames, relative pose
+x_A = R x_B + t) the kernel `overlap_pieces`:
+
+1. walks both AABB trees together and finds every triangle pair whose surfaces cross
+   (segment-triangle tests of each triangle's edges against the other triangle). Each
+   crossing tells which end of the edge lies inside the other solid;
+2. floods "inside" from those vertices over the mesh adjacency, so the part of each
+   surface that lies inside the other solid is known exactly, however concave;
+3. splits the local triangles into connected pieces (union-find); two condyles pressed
+   into two facets give two pieces, each with its own centroid and force;
+4. per piece, integrates the overlap along columns parallel to the piece's normal on an
+   n x n grid fitted to the piece's footprint: each column's crossings of A and B give the
+   intervals inside both solids (first crossing's sense tells the starting state, so the
+   far, non-local parts of the meshes are never needed). Volume and centroid follow;
+   the grid is scaled to the piece, so accuracy does not degrade for tiny overlaps;
+5. finds the closest point on each surface to the centroid: P1 on A, P2 on B.
+
+Output row per piece (A frame): [V, c(3), P1(3), P2(3), n(3), x, area], n from P1 to
+P2 (the direction that pushes A out of B), x = |P1 P2|.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+PIECE_COLS = 15         # V, c, p1, p2, n, x, footprint area
+MAX_PIECES = 16
+MAX_HITS = 12           # surface crossings kept per column
+
+STATUS_OK = 0
+STATUS_OVERFLOW = 1     # a scratch buffer filled up: result incomplete
+STATUS_DEEP = 2         # the inside region flooded too far: penetration beyond the local model
+
+
+@njit(cache=True, inline="always")
+def _tri_box(ax, ay, az, bx, by, bz, cx, cy, cz):
+    return (min(ax, bx, cx), min(ay, by, cy), min(az, bz, cz),
+            max(ax, bx, cx), max(ay, by, cy), max(az, bz, cz))
+
+
+@njit(cache=True)
+def _seg_tri(p, q, a, b, c):
+    """Segment p->q against triangle abc. Returns (hit, s, x, y, z) with s the segment parameter."""
+    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
+    e1x, e1y, e1z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
+    e2x, e2y, e2z = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    hx = dy * e2z - dz * e2y
+    hy = dz * e2x - dx * e2z
+    hz = dx * e2y - dy * e2x
+    det = e1x * hx + e1y * hy + e1z * hz
+    scale = (abs(e1x) + abs(e1y) + abs(e1z)) * (abs(e2x) + abs(e2y) + abs(e2z)) * \
+        (abs(dx) + abs(dy) + abs(dz))
+    if abs(det) <= 1e-14 * scale:
+        return False, 0.0, 0.0, 0.0, 0.0
+    inv = 1.0 / det
+    sx, sy, sz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    u = (sx * hx + sy * hy + sz * hz) * inv
+    if u < 0.0 or u > 1.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    qx = sy * e1z - sz * e1y
+    qy = sz * e1x - sx * e1z
+    qz = sx * e1y - sy * e1x
+    v = (dx * qx + dy * qy + dz * qz) * inv
+    if v < 0.0 or u + v > 1.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    s = (e2x * qx + e2y * qy + e2z * qz) * inv
+    if s < 0.0 or s > 1.0:
+        return False, 0.0, 0.0, 0.0, 0.0
+    return True, s, p[0] + s * dx, p[1] + s * dy, p[2] + s * dz
+
+
+@njit(cache=True)
+def closest_point_triangle(p, a, b, c):
+    """Closest point to p on triangle abc (Ericson, Real-Time Collision Detection 5.1.5)."""
+    ab = b - a
+    ac = c - a
+    ap = p - a
+    d1 = ab @ ap
+    d2 = ac @ ap
+    if d1 <= 0.0 and d2 <= 0.0:
+        return a.copy()
+    bp = p - b
+    d3 = ab @ bp
+    d4 = ac @ bp
+    if d3 >= 0.0 and d4 <= d3:
+        return b.copy()
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        return a + (d1 / (d1 - d3)) * ab
+    cp = p - c
+    d5 = ab @ cp
+    d6 = ac @ cp
+    if d6 >= 0.0 and d5 <= d6:
+        return c.copy()
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        return a + (d2 / (d2 - d6)) * ac
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return b + w * (c - b)
+    den = 1.0 / (va + vb + vc)
+    v = vb * den
+    w = vc * den
+    return a + ab * v + ac * w
+
+
+@njit(cache=True)
+def _obb_overlap(ca, ua, ha, cb0, ub0, hb, R, t, cb, ub, Rm, Ab, T):
+    """Separating-axis test of box A (A frame) and box B (B frame, placed by R, t).
+
+    Ericson, Real-Time Collision Detection 4.4.1: 15 candidate axes.
+    """
+    # B's centre and axes in A's frame (cb, ub, Rm, Ab, T are scratch)
+    for i in range(3):
+        cb[i] = R[i, 0] * cb0[0] + R[i, 1] * cb0[1] + R[i, 2] * cb0[2] + t[i]
+    for j in range(3):
+        for i in range(3):
+            ub[j, i] = R[i, 0] * ub0[j, 0] + R[i, 1] * ub0[j, 1] + R[i, 2] * ub0[j, 2]
+    for i in range(3):
+        for j in range(3):
+            Rm[i, j] = ua[i, 0] * ub[j, 0] + ua[i, 1] * ub[j, 1] + ua[i, 2] * ub[j, 2]
+            Ab[i, j] = abs(Rm[i, j]) + 1e-12
+    d0 = cb[0] - ca[0]
+    d1 = cb[1] - ca[1]
+    d2 = cb[2] - ca[2]
+    for i in range(3):
+        T[i] = d0 * ua[i, 0] + d1 * ua[i, 1] + d2 * ua[i, 2]
+    for i in range(3):
+        if abs(T[i]) > ha[i] + hb[0] * Ab[i, 0] + hb[1] * Ab[i, 1] + hb[2] * Ab[i, 2]:
+            return False
+    for j in range(3):
+        if abs(T[0] * Rm[0, j] + T[1] * Rm[1, j] + T[2] * Rm[2, j]) > \
+                ha[0] * Ab[0, j] + ha[1] * Ab[1, j] + ha[2] * Ab[2, j] + hb[j]:
+            return False
+    for i in range(3):
+        i1 = (i + 1) % 3
+        i2 = (i + 2) % 3
+        for j in range(3):
+            j1 = (j + 1) % 3
+            j2 = (j + 2) % 3
+            ra = ha[i1] * Ab[i2, j] + ha[i2] * Ab[i1, j]
+            rb = hb[j1] * Ab[i, j2] + hb[j2] * Ab[i, j1]
+            if abs(T[i2] * Rm[i1, j] - T[i1] * Rm[i2, j]) > ra + rb:
+                return False
+    return True
+
+
+@njit(cache=True)
+def _find(parent, i):
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@njit(cache=True)
+def _union(parent, i, j):
+    ri = _find(parent, i)
+    rj = _find(parent, j)
+    if ri != rj:
+        if ri < rj:
+            parent[rj] = ri
+        else:
+            parent[ri] = rj
+
+
+@njit(cache=True)
+def _vb(vb_cache, vb_stamp, vertB, R, t, k):
+    """Vertex k of B in A's frame, transformed once per call."""
+    if vb_stamp[k] == 0:
+        x, y, z = vertB[k, 0], vertB[k, 1], vertB[k, 2]
+        for i in range(3):
+            vb_cache[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
+        vb_stamp[k] = 1
+    return vb_cache[k]
+
+
+@njit(cache=True)
+def _record(cr_key, cr_s, cr_exit, k, mesh, pi, qi, nv, s, leaving):
+    """Store a crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction."""
+    if pi < qi:
+        lo, hi, sl, ex = pi, qi, s, leaving
+    else:
+        lo, hi, sl, ex = qi, pi, 1.0 - s, not leaving
+    cr_key[k] = (mesh * nv + lo) * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
+    cr_s[k] = sl
+    cr_exit[k] = 1 if ex else 0
+
+
+@njit(cache=True)
+def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB):
+    """Inside/outside of edge ends from the first and last crossing along each edge.
+
+    An edge may cross the other surface more than once (a long edge over a small
+    bump); its ends are classified by the crossing nearest to each of them.
+    """
+    order = np.argsort(cr_key)
+    n = order.shape[0]
+    i = 0
+    while i < n:
+        key = cr_key[order[i]]
+        j = i
+        kmin = order[i]
+        kmax = order[i]
+        while j < n and cr_key[order[j]] == key:
+            k = order[j]
+            if cr_s[k] < cr_s[kmin]:
+                kmin = k
+            if cr_s[k] > cr_s[kmax]:
+                kmax = k
+            j += 1
+        if key >= 0:
+            lo = (key // nvA) % nvA
+            hi = key % nvA
+            st = stateA
+        else:
+            kk = -key - 1
+            lo = kk // nvB
+            hi = kk % nvB
+            st = stateB
+        st[lo] = 1 if cr_exit[kmin] == 1 else 2
+        st[hi] = 2 if cr_exit[kmax] == 1 else 1
+        i = j
+
+
+@njit(cache=True)
+def _flood_inside(state, vv_adr, vv_idx, limit):
+    """Spread state 1 (inside) to unknown (0) neighbours. Returns count, or -1 past limit."""
+    nv = state.shape[0]
+    queue = np.empty(nv, np.int64)
+    nq = 0
+    for i in range(nv):
+        if state[i] == 1:
+            queue[nq] = i
+            nq += 1
+    head = 0
+    while head < nq:
+        v = queue[head]
+        head += 1
+        for k in range(vv_adr[v], vv_adr[v + 1]):
+            w = vv_idx[k]
+            if state[w] == 0:
+                state[w] = 1
+                if nq >= limit:
+                    return -1
+                queue[nq] = w
+                nq += 1
+    return nq
+
+
+@njit(cache=True)
+def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
+            gu, gv, du, dv, n, hit_cnt, hit_z, hit_s, hit_m):
+    """Add this triangle's crossings to the columns whose centres it covers (top-left rule)."""
+    area = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
+    if area == 0.0:
+        return 0
+    if area < 0.0:  # make it counter-clockwise in the (u, v) plane
+        u1, v1, z1, u2, v2, z2 = u2, v2, z2, u1, v1, z1
+        area = -area
+    umin = min(u0, u1, u2)
+    umax = max(u0, u1, u2)
+    vmin = min(v0, v1, v2)
+    vmax = max(v0, v1, v2)
+    i0 = max(0, int(math.ceil((umin - gu) / du - 0.5)))
+    i1 = min(n - 1, int(math.floor((umax - gu) / du - 0.5)))
+    j0 = max(0, int(math.ceil((vmin - gv) / dv - 0.5)))
+    j1 = min(n - 1, int(math.floor((vmax - gv) / dv - 0.5)))
+    overflow = 0
+    # edge k goes from vertex k to k+1; "top-left" edges own the points lying on them
+    tl0 = (v1 - v0 > 0.0) or (v1 == v0 and u1 < u0)
+    tl1 = (v2 - v1 > 0.0) or (v2 == v1 and u2 < u1)
+    tl2 = (v0 - v2 > 0.0) or (v0 == v2 and u0 < u2)
+    for i in range(i0, i1 + 1):
+        pu = gu + (i + 0.5) * du
+        for j in range(j0, j1 + 1):
+            pv = gv + (j + 0.5) * dv
+            w0 = (u2 - u1) * (pv - v1) - (v2 - v1) * (pu - u1)   # opposite vertex 0
+            w1 = (u0 - u2) * (pv - v2) - (v0 - v2) * (pu - u2)   # opposite vertex 1
+            w2 = (u1 - u0) * (pv - v0) - (v1 - v0) * (pu - u0)   # opposite vertex 2
+            if w0 < 0.0 or w1 < 0.0 or w2 < 0.0:
+                continue
+            if (w0 == 0.0 and not tl1) or (w1 == 0.0 and not tl2) or (w2 == 0.0 and not tl0):
+                continue
+            z = (w0 * z0 + w1 * z1 + w2 * z2) / area
+            cell = i * n + j
+            c = hit_cnt[cell]
+            if c >= hit_z.shape[1]:
+                overflow = 1
+                continue
+            hit_z[cell, c] = z
+            hit_s[cell, c] = sense
+            hit_m[cell, c] = mesh_id
+            hit_cnt[cell] = c + 1
+    return overflow
+
+
+@njit(cache=True)
+def overlap_pieces(A, B, R, t, grid_n, out, diag):
+    """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
+
+    R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
+    overwritten. diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
+    triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
+    Returns (number of pieces, status).
+    """
+    (vA, fA, nA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
+    (vBb, fB, nBb, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    nvA = vA.shape[0]
+    nvB = vBb.shape[0]
+    nfA = fA.shape[0]
+    nfB = fB.shape[0]
+    status = STATUS_OK
+    vb = np.empty((nvB, 3))
+    vb_stamp = np.zeros(nvB, np.int8)
+    stateA = np.zeros(nvA, np.int8)   # 0 unknown, 1 inside B, 2 outside B
+    stateB = np.zeros(nvB, np.int8)   # 0 unknown, 1 inside A, 2 outside A
+    cap = 4 * (nfA + nfB) + 64
+    pair_a = np.empty(cap, np.int64)
+    pair_b = np.empty(cap, np.int64)
+    npair = 0
+    xpt = np.empty((cap, 3))          # crossing points, A frame
+    xpt_pair = np.empty(cap, np.int64)  # the triangle pair of that crossing
+    nx = 0
+    cr_key = np.empty(cap, np.int64)   # edge crossings: (mesh, lo vertex, hi vertex) key
+    cr_s = np.empty(cap)               # position along lo -> hi
+    cr_exit = np.empty(cap, np.int8)   # 1 if moving lo -> hi leaves the other solid here
+    cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
+    cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
+    ncr = 0
+    # --- 1. simultaneous BVH descent
+    s_cb = np.empty(3)
+    s_ub = np.empty((3, 3))
+    s_Rm = np.empty((3, 3))
+    s_Ab = np.empty((3, 3))
+    s_T = np.empty(3)
+    nvisit = 0
+    nleaf = 0
+    stack = np.empty((4096, 2), np.int64)
+    stack[0, 0] = 0
+    stack[0, 1] = 0
+    ns = 1
+    while ns > 0:
+        ns -= 1
+        ia = stack[ns, 0]
+        ib = stack[ns, 1]
+        nvisit += 1
+        if not _obb_overlap(ocA[ia], oaA[ia], ohA[ia], ocB[ib], oaB[ib], ohB[ib], R, t,
+                            s_cb, s_ub, s_Rm, s_Ab, s_T):
+            continue
+        leafA = cA[ia] > 0
+        leafB = cB[ib] > 0
+        if leafA and leafB:
+            nleaf += 1
+            for ka in range(sA[ia], sA[ia] + cA[ia]):
+                ta = oA[ka]
+                a0 = vA[fA[ta, 0]]
+                a1 = vA[fA[ta, 1]]
+                a2 = vA[fA[ta, 2]]
+                amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2])
+                for kb in range(sB[ib], sB[ib] + cB[ib]):
+                    tb = oB[kb]
+                    b0 = _vb(vb, vb_stamp, vBb, R, t, fB[tb, 0])
+                    b1 = _vb(vb, vb_stamp, vBb, R, t, fB[tb, 1])
+                    b2 = _vb(vb, vb_stamp, vBb, R, t, fB[tb, 2])
+                    bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(b0[0], b0[1], b0[2], b1[0], b1[1], b1[2], b2[0], b2[1], b2[2])
+                    if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
+                            amn2 > bmx2 or bmn2 > amx2):
+                        continue
+                    nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
+                    nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
+                    nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
+                    crossed = False
+                    # edges of A's triangle through B's triangle
+                    for e in range(3):
+                        pi = fA[ta, e]
+                        qi = fA[ta, (e + 1) % 3]
+                        p = vA[pi]
+                        q = vA[qi]
+                        hit, s, x0, x1, x2 = _seg_tri(p, q, b0, b1, b2)
+                        if hit:
+                            crossed = True
+                            d = (q[0] - p[0]) * nb0 + (q[1] - p[1]) * nb1 + (q[2] - p[2]) * nb2
+                            if ncr < cap:
+                                _record(cr_key, cr_s, cr_exit, ncr, 0, pi, qi, nvA, s, d > 0.0)
+                                cr_pair[ncr] = npair
+                                cr_other[ncr] = tb
+                                ncr += 1
+                            if nx < cap:
+                                xpt[nx, 0] = x0
+                                xpt[nx, 1] = x1
+                                xpt[nx, 2] = x2
+                                xpt_pair[nx] = npair
+                                nx += 1
+                    # edges of B's triangle through A's triangle
+                    for e in range(3):
+                        pi = fB[tb, e]
+                        qi = fB[tb, (e + 1) % 3]
+                        p = _vb(vb, vb_stamp, vBb, R, t, pi)
+                        q = _vb(vb, vb_stamp, vBb, R, t, qi)
+                        hit, s, x0, x1, x2 = _seg_tri(p, q, a0, a1, a2)
+                        if hit:
+                            crossed = True
+                            d = (q[0] - p[0]) * nA[ta, 0] + (q[1] - p[1]) * nA[ta, 1] + (q[2] - p[2]) * nA[ta, 2]
+                            if ncr < cap:
+                                _record(cr_key, cr_s, cr_exit, ncr, 1, pi, qi, nvB, s, d > 0.0)
+                                cr_pair[ncr] = npair
+                                cr_other[ncr] = ta
+                                ncr += 1
+                            if nx < cap:
+                                xpt[nx, 0] = x0
+                                xpt[nx, 1] = x1
+                                xpt[nx, 2] = x2
+                                xpt_pair[nx] = npair
+                                nx += 1
+                    if crossed:
+                        if npair < cap:
+                            pair_a[npair] = ta
+                            pair_b[npair] = tb
+                            npair += 1
+                        else:
+                            status = STATUS_OVERFLOW
+            continue
+        if ns + 2 > stack.shape[0]:
+            status = STATUS_OVERFLOW
+            continue
+        # split the node with the larger box (a leaf cannot be split)
+        ea = ohA[ia, 0]
+        eb = ohB[ib, 0]
+        if leafB or (not leafA and ea >= eb):
+            stack[ns, 0] = lA[ia]
+            stack[ns, 1] = ib
+            stack[ns + 1, 0] = rA[ia]
+            stack[ns + 1, 1] = ib
+        else:
+            stack[ns, 0] = ia
+            stack[ns, 1] = lB[ib]
+            stack[ns + 1, 0] = ia
+            stack[ns + 1, 1] = rB[ib]
+        ns += 2
+    diag[0] = nvisit
+    diag[1] = nleaf
+    diag[2] = npair
+    diag[3] = ncr
+    if npair == 0:
+        return 0, status
+    if ncr >= cap:
+        status = STATUS_OVERFLOW
+    _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB, nvA, nvB)
+    # --- 2. inside regions
+    diag[4] = _flood_inside(stateA, vvaA, vviA, max(64, nvA // 3))
+    diag[5] = _flood_inside(stateB, vvaB, vviB, max(64, nvB // 3))
+    if diag[4] < 0 or diag[5] < 0:
+        return 0, STATUS_DEEP
+    # --- 3. pieces. Items: crossing triangle pairs, then inside vertices of A, then of B.
+    # Pairs sharing an edge crossing are consecutive on one intersection loop; inside
+    # vertices join their neighbours and the pairs of their triangles. Triangles are
+    # never items themselves: one large triangle may carry two separate pieces.
+    idxA = np.full(nvA, -1, np.int64)
+    idxB = np.full(nvB, -1, np.int64)
+    nitem = npair
+    for v in range(nvA):
+        if stateA[v] == 1:
+            idxA[v] = nitem
+            nitem += 1
+    for v in range(nvB):
+        if stateB[v] == 1:
+            idxB[v] = nitem
+            nitem += 1
+    parent = np.arange(nitem)
+    key2 = np.empty(ncr, np.int64)
+    for k in range(ncr):
+        key2[k] = cr_key[k] * 1000003 + cr_other[k]  # hash of (edge, crossed triangle)
+    order = np.argsort(key2)
+    for k in range(1, ncr):
+        a0k = order[k - 1]
+        a1k = order[k]
+        if key2[a0k] == key2[a1k] and cr_key[a0k] == cr_key[a1k] and cr_other[a0k] == cr_other[a1k]:
+            _union(parent, cr_pair[a0k], cr_pair[a1k])
+    for v in range(nvA):
+        if idxA[v] >= 0:
+            for k in range(vvaA[v], vvaA[v + 1]):
+                wv = vviA[k]
+                if idxA[wv] >= 0:
+                    _union(parent, idxA[v], idxA[wv])
+    for v in range(nvB):
+        if idxB[v] >= 0:
+            for k in range(vvaB[v], vvaB[v + 1]):
+                wv = vviB[k]
+                if idxB[wv] >= 0:
+                    _union(parent, idxB[v], idxB[wv])
+    for k in range(npair):
+        for e in range(3):
+            va = fA[pair_a[k], e]
+            if idxA[va] >= 0:
+                _union(parent, k, idxA[va])
+            vbv = fB[pair_b[k], e]
+            if idxB[vbv] >= 0:
+                _union(parent, k, idxB[vbv])
+    piece_of_root = np.full(nitem, -1, np.int64)
+    item_piece = np.empty(nitem, np.int64)
+    npiece = 0
+    for it in range(nitem):
+        r = _find(parent, it)
+        if piece_of_root[r] < 0:
+            if npiece >= out.shape[0]:
+                status = STATUS_OVERFLOW
+                item_piece[it] = -1
+                continue
+            piece_of_root[r] = npiece
+            npiece += 1
+        item_piece[it] = piece_of_root[r]
+    # local triangles of each piece: (piece, mesh, triangle), duplicates removed
+    nent = 2 * npair
+    for v in range(nvA):
+        if idxA[v] >= 0:
+            nent += vtaA[v + 1] - vtaA[v]
+    for v in range(nvB):
+        if idxB[v] >= 0:
+            nent += vtaB[v + 1] - vtaB[v]
+    nfmax = max(nfA, nfB)
+    ekey = np.empty(nent, np.int64)
+    ne = 0
+    for k in range(npair):
+        pc = item_piece[k]
+        if pc >= 0:
+            ekey[ne] = (pc * 2 + 0) * nfmax + pair_a[k]
+            ekey[ne + 1] = (pc * 2 + 1) * nfmax + pair_b[k]
+            ne += 2
+    for v in range(nvA):
+        if idxA[v] >= 0 and item_piece[idxA[v]] >= 0:
+            for k in range(vtaA[v], vtaA[v + 1]):
+                ekey[ne] = (item_piece[idxA[v]] * 2 + 0) * nfmax + vtiA[k]
+                ne += 1
+    for v in range(nvB):
+        if idxB[v] >= 0 and item_piece[idxB[v]] >= 0:
+            for k in range(vtaB[v], vtaB[v + 1]):
+                ekey[ne] = (item_piece[idxB[v]] * 2 + 1) * nfmax + vtiB[k]
+                ne += 1
+    ekey = np.sort(ekey[:ne])
+    loc_tri = np.empty(ne, np.int64)
+    loc_mesh = np.empty(ne, np.int8)
+    piece = np.empty(ne, np.int64)
+    nloc = 0
+    for k in range(ne):
+        if k > 0 and ekey[k] == ekey[k - 1]:
+            continue
+        loc_tri[nloc] = ekey[k] % nfmax
+        code = ekey[k] // nfmax
+        loc_mesh[nloc] = code % 2
+        piece[nloc] = code // 2
+        nloc += 1
+    for it in range(nloc):  # every local B vertex in A's frame before it is read from `vb`
+        if loc_mesh[it] == 1:
+            for e in range(3):
+                _vb(vb, vb_stamp, vBb, R, t, fB[loc_tri[it], e])
+    diag[6] = nloc
+    # --- 4. per piece: normal estimate, footprint, column integration
+    hit_cnt = np.zeros(grid_n * grid_n, np.int64)
+    hit_z = np.empty((grid_n * grid_n, MAX_HITS))
+    hit_s = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
+    hit_m = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
+    nrm = np.zeros((npiece, 3))
+    for it in range(nloc):
+        pc = piece[it]
+        if pc < 0:
+            continue
+        tri = loc_tri[it]
+        if loc_mesh[it] == 0:
+            a0 = vA[fA[tri, 0]]
+            a1 = vA[fA[tri, 1]]
+            a2 = vA[fA[tri, 2]]
+            w = -1.0
+        else:
+            a0 = _vb(vb, vb_stamp, vBb, R, t, fB[tri, 0])
+            a1 = _vb(vb, vb_stamp, vBb, R, t, fB[tri, 1])
+            a2 = _vb(vb, vb_stamp, vBb, R, t, fB[tri, 2])
+            w = 1.0
+        cr = np.cross(a1 - a0, a2 - a0)  # 2 * area * outward normal
+        nrm[pc] += w * cr
+    out[:, :] = 0.0
+    for pc in range(npiece):
+        nn = math.sqrt(nrm[pc, 0] ** 2 + nrm[pc, 1] ** 2 + nrm[pc, 2] ** 2)
+        if nn == 0.0:
+            continue
+        n = nrm[pc] / nn
+        # orthonormal (e1, e2, n), right-handed
+        if abs(n[0]) < 0.6:
+            e1 = np.array([0.0, -n[2], n[1]])
+        else:
+            e1 = np.array([n[2], 0.0, -n[0]])
+        e1 /= math.sqrt(e1 @ e1)
+        e2 = np.cross(n, e1)
+        # footprint: crossing points and inside vertices of this piece
+        umin = 1e300
+        umax = -1e300
+        vmin = 1e300
+        vmax = -1e300
+        for k in range(nx):
+            if item_piece[xpt_pair[k]] == pc:
+                pu = xpt[k] @ e1
+                pv = xpt[k] @ e2
+                umin = min(umin, pu)
+                umax = max(umax, pu)
+                vmin = min(vmin, pv)
+                vmax = max(vmax, pv)
+        for it in range(nloc):
+            if piece[it] != pc:
+                continue
+            tri = loc_tri[it]
+            for e in range(3):
+                if loc_mesh[it] == 0:
+                    if stateA[fA[tri, e]] != 1:
+                        continue
+                    p = vA[fA[tri, e]]
+                else:
+                    if stateB[fB[tri, e]] != 1:
+                        continue
+                    p = vb[fB[tri, e]]
+                pu = p @ e1
+                pv = p @ e2
+                umin = min(umin, pu)
+                umax = max(umax, pu)
+                vmin = min(vmin, pv)
+                vmax = max(vmax, pv)
+        if umax <= umin or vmax <= vmin:
+            continue
+        pad_u = 0.02 * (umax - umin) + 1e-9
+        pad_v = 0.02 * (vmax - vmin) + 1e-9
+        gu = umin - pad_u
+        gv = vmin - pad_v
+        du = (umax - umin + 2 * pad_u) / grid_n
+        dv = (vmax - vmin + 2 * pad_v) / grid_n
+        hit_cnt[:] = 0
+        for it in range(nloc):
+            if piece[it] != pc:
+                continue
+            tri = loc_tri[it]
+            if loc_mesh[it] == 0:
+                a0 = vA[fA[tri, 0]]
+                a1 = vA[fA[tri, 1]]
+                a2 = vA[fA[tri, 2]]
+                sense = 1 if (nA[tri] @ n) > 0.0 else -1
+                mid = 0
+            else:
+                a0 = vb[fB[tri, 0]]
+                a1 = vb[fB[tri, 1]]
+                a2 = vb[fB[tri, 2]]
+                cr = np.cross(a1 - a0, a2 - a0)
+                sense = 1 if (cr @ n) > 0.0 else -1
+                mid = 1
+            if _raster(a0 @ e1, a0 @ e2, a0 @ n, a1 @ e1, a1 @ e2, a1 @ n, a2 @ e1, a2 @ e2, a2 @ n,
+                       sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
+                status = STATUS_OVERFLOW
+        vol = 0.0
+        mu = 0.0
+        mv = 0.0
+        mz = 0.0
+        ncell = 0
+        for i in range(grid_n):
+            pu = gu + (i + 0.5) * du
+            for j in range(grid_n):
+                cell = i * grid_n + j
+                m = hit_cnt[cell]
+                if m < 2:
+                    continue
+                # insertion sort by z
+                for a in range(1, m):
+                    zk = hit_z[cell, a]
+                    sk = hit_s[cell, a]
+                    mk = hit_m[cell, a]
+                    b = a - 1
+                    while b >= 0 and hit_z[cell, b] > zk:
+                        hit_z[cell, b + 1] = hit_z[cell, b]
+                        hit_s[cell, b + 1] = hit_s[cell, b]
+                        hit_m[cell, b + 1] = hit_m[cell, b]
+                        b -= 1
+                    hit_z[cell, b + 1] = zk
+                    hit_s[cell, b + 1] = sk
+                    hit_m[cell, b + 1] = mk
+                first_a = 0
+                first_b = 0
+                for a in range(m):
+                    if hit_m[cell, a] == 0 and first_a == 0:
+                        first_a = hit_s[cell, a]
+                    if hit_m[cell, a] == 1 and first_b == 0:
+                        first_b = hit_s[cell, a]
+                if first_a == 0 or first_b == 0:
+                    continue
+                in_a = first_a > 0   # first crossing is an exit: the column starts inside
+                in_b = first_b > 0
+                zp = hit_z[cell, 0]
+                length = 0.0
+                zmom = 0.0
+                for a in range(m):
+                    z = hit_z[cell, a]
+                    if in_a and in_b:
+                        length += z - zp
+                        zmom += 0.5 * (z * z - zp * zp)
+                    if hit_m[cell, a] == 0:
+                        in_a = hit_s[cell, a] < 0
+                    else:
+                        in_b = hit_s[cell, a] < 0
+                    zp = z
+                if length > 0.0:
+                    pv = gv + (j + 0.5) * dv
+                    vol += length
+                    mu += pu * length
+                    mv += pv * length
+                    mz += zmom
+                    ncell += 1
+        if vol <= 0.0:
+            continue
+        cu = mu / vol
+        cv = mv / vol
+        cz = mz / vol
+        vol *= du * dv
+        c = cu * e1 + cv * e2 + cz * n
+        # --- 5. closest points on each surface to the centroid
+        best1 = 1e300
+        best2 = 1e300
+        p1 = c.copy()
+        p2 = c.copy()
+        for it in range(nloc):
+            if piece[it] != pc:
+                continue
+            tri = loc_tri[it]
+            if loc_mesh[it] == 0:
+                cp = closest_point_triangle(c, vA[fA[tri, 0]], vA[fA[tri, 1]], vA[fA[tri, 2]])
+                d = (cp - c) @ (cp - c)
+                if d < best1:
+                    best1 = d
+                    p1 = cp
+            else:
+                cp = closest_point_triangle(c, vb[fB[tri, 0]], vb[fB[tri, 1]], vb[fB[tri, 2]])
+                d = (cp - c) @ (cp - c)
+                if d < best2:
+                    best2 = d
+                    p2 = cp
+        dvec = p2 - p1
+        x = math.sqrt(dvec @ dvec)
+        nc = n
+        if x > 1e-12 and (dvec @ n) > 0.0:
+            nc = dvec / x
+        out[pc, 0] = vol
+        out[pc, 1:4] = c
+        out[pc, 4:7] = p1
+        out[pc, 7:10] = p2
+        out[pc, 10:13] = nc
+        out[pc, 13] = x
+        out[pc, 14] = ncell * du * dv
+    # compact: drop empty pieces
+    k = 0
+    for pc in range(npiece):
+        if out[pc, 0] > 0.0:
+            if k != pc:
+                out[k, :] = out[pc, :]
+            k += 1
+    for pc in range(k, npiece):
+        out[pc, :] = 0.0
+    return k, status

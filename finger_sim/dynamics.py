@@ -1,0 +1,94 @@
+"""Force evaluation: every force element adds its loads into per-body accumulators.
+
+`evaluate(model, t, state_arrays, ev)` fills the `Evaluation` buffers: net force f
+(N) and torque about the COM tau (N mm) on each body (world axes), plus each
+element's, joint's and contact pair's reported quantities.
+"""
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .contact.law import pair_contact
+from .contact.volume import MAX_PIECES, PIECE_COLS
+from .forces.body_force import gravity_forces, point_forces
+from .forces.path import path_forces
+from .joints import joint_forces
+from .quat import quat_to_mat
+
+
+@njit(cache=True)
+def rotations(q, out):
+    for i in range(q.shape[0]):
+        out[i] = quat_to_mat(q[i])
+
+
+class Evaluation:
+    """Buffers of one force evaluation (shapes by object count)."""
+
+    def __init__(self, model):
+        nb = model.nbody
+        ne, nj, npr = len(model.elem_names), len(model.joint_names), len(model.pair_names)
+        self.rot = np.zeros((nb, 3, 3))           # body rotation matrices
+        self.f = np.zeros((nb, 3))                # N, world
+        self.tau = np.zeros((nb, 3))              # N mm about the COM, world
+        self.elem_len = np.zeros(ne)              # mm
+        self.elem_rate = np.zeros(ne)             # mm/s
+        self.elem_tension = np.zeros(ne)          # N
+        self.elem_energy = np.zeros(ne)           # N mm
+        self.joint_pos = np.zeros(nj)             # mm (prismatic) or rad (revolute)
+        self.joint_force = np.zeros(nj)           # N along a prismatic axis (drive)
+        self.joint_err_lin = np.zeros(nj)         # mm
+        self.joint_err_rot = np.zeros(nj)         # rad
+        self.pair_force = np.zeros(npr)           # N, sum over pieces
+        self.pair_depth = np.zeros(npr)           # mm, largest x
+        self.pair_volume = np.zeros(npr)          # mm^3
+        self.pair_energy = np.zeros(npr)          # N mm
+        self.pair_npieces = np.zeros(npr, np.int64)
+        self.pair_status = np.zeros(npr, np.int64)
+        self.pair_pieces = np.zeros((npr, MAX_PIECES, PIECE_COLS + 2))  # world pieces + F + x_dot
+        self.drive_value = np.zeros(nj)           # target mm or force N per joint
+        self.pf_mag = np.zeros(len(model.pf_body))  # N per point force
+
+
+def time_functions(model, t, ev):
+    for j, ti in enumerate(model.joint_table):
+        if ti >= 0:
+            tab = model.tables[ti]
+            ev.drive_value[j] = np.interp(t, tab[:, 0], tab[:, 1])
+    for i, ti in enumerate(model.pf_table):
+        tab = model.tables[ti]
+        ev.pf_mag[i] = np.interp(t, tab[:, 0], tab[:, 1])
+
+
+def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None):
+    """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports)."""
+    m = model
+    rotations(q, ev.rot)
+    ev.f[:] = 0.0
+    ev.tau[:] = 0.0
+    time_functions(m, t, ev)
+    gravity_forces(m.body_mass, m.body_free, m.gravity, ev.f)
+    if len(m.pf_body):
+        point_forces(m.pf_body, m.pf_point, m.pf_dir, m.pf_frame, ev.pf_mag, x, ev.rot, ev.f, ev.tau)
+    if len(m.elem_names):
+        path_forces(m.elem_law, m.elem_k, m.elem_l0, m.elem_eps_star, m.elem_damping,
+                    m.elem_tension_only, m.elem_scale, m.elem_adr, m.elem_num,
+                    m.path_body, m.path_pos, x, ev.rot, v, w, ev.f, ev.tau,
+                    ev.elem_len, ev.elem_rate, ev.elem_tension, ev.elem_energy)
+    if len(m.joint_names):
+        joint_forces(m.joint_type, m.joint_b1, m.joint_b2, m.joint_a1, m.joint_a2,
+                     m.joint_axis1, m.joint_axis2, m.joint_qrel, m.joint_k, m.joint_kr,
+                     m.joint_c, m.joint_cr, m.joint_drive, ev.drive_value,
+                     x, q, ev.rot, v, w, ev.f, ev.tau,
+                     ev.joint_pos, ev.joint_force, ev.joint_err_lin, ev.joint_err_rot)
+    if mesh_arrays is None:
+        mesh_arrays = [mm.arrays() for mm in m.meshes]
+    for p in range(len(m.pair_names)):
+        i1, i2 = m.pair_b1[p], m.pair_b2[p]
+        res = pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
+                           m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
+                           m.pair_grid[p], x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p])
+        (ev.pair_npieces[p], ev.pair_status[p], ev.pair_force[p], ev.pair_depth[p],
+         ev.pair_volume[p], ev.pair_energy[p]) = res
+    return ev

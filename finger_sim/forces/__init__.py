@@ -1,0 +1,1 @@
+"""Force elements: ligament fibre-recruitment law, linear springs, paths, body forces."""

@@ -1,0 +1,148 @@
+"""Implicit theta-method for free rigid bodies, Newton with a finite-difference Jacobian.
+
+Why implicit: contact K = 1000 N/mm on bones of a few grams has a period of ~0.4 ms
+and penalty joints are stiffer still, so an explicit scheme needs ~1e-5 s steps. The
+reference tool used an implicit stiff integrator; so do we. Unknowns are the new
+velocities u = (v, w) of every free body (COM velocity mm/s, world angular velocity
+rad/s). With u_bar = (1 - theta) u_n + theta u_{n+1}:
+    x_{n+1} = x_n + dt v_bar,      q_{n+1} = exp(dt w_bar) (x) q_n
+    m (v_{n+1} - v_n)             = dt [(1 - theta) F_n + theta F_{n+1}]
+    I_w(q_{n+1}) w_{n+1} - I_w(q_n) w_n = dt [(1 - theta) tau_n + theta tau_{n+1}]
+The rotational balance is written for the world angular momentum, so a torque-free
+body keeps it exactly (to the Newton tolerance). theta = 1 (implicit Euler, L-stable)
+is the default for the stiff finger; theta = 0.5 (trapezoidal) conserves the energy
+of linear oscillators, for dynamic checks. The Jacobian dr/du comes from one residual
+per degree of freedom (finite differences) and is reused while Newton converges fast;
+a failed step is retried at dt/4, a fast one grows dt by 1.5 up to dt_max. No mass or
+time scaling is applied: quasi-static runs are slow ramps with physical masses.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .dynamics import Evaluation, evaluate
+from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
+
+
+MAX_MOVE = 0.05  # mm or rad per Newton update
+
+
+class StepFailed(Exception):
+    pass
+
+
+class Integrator:
+    def __init__(self, model, theta=None, newton_tol=None, max_newton=None):
+        self.m = model
+        cfg = model.integrator
+        self.theta = float(theta if theta is not None else cfg["theta"])
+        self.tol = float(newton_tol if newton_tol is not None else cfg["newton_tol"])
+        self.max_newton = int(max_newton if max_newton is not None else cfg["max_newton"])
+        self.free = model.free_bodies
+        self.ndof = 6 * len(self.free)
+        self.mesh_arrays = [mm.arrays() for mm in model.meshes]
+        self.ev = Evaluation(model)
+        self._ev_trial = Evaluation(model)
+        self.J = None
+        self.J_dt = None
+        self.n_eval = 0
+        self.n_jac = 0
+        self.n_newton = 0
+
+    # --- state <-> vector
+    def pack(self, v, w):
+        u = np.empty(self.ndof)
+        for k, b in enumerate(self.free):
+            u[6 * k:6 * k + 3] = v[b]
+            u[6 * k + 3:6 * k + 6] = w[b]
+        return u
+
+    def evaluate(self, t, x, q, v, w, ev=None):
+        self.n_eval += 1
+        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_arrays)
+
+    def world_inertia(self, q, b):
+        R = quat_to_mat(q[b])
+        return R @ self.m.body_inertia[b] @ R.T
+
+    def _trial(self, state, dt, u_new):
+        """Positions and velocities at the end of the step for new velocities u_new."""
+        x, q, v, w = state
+        th = self.theta
+        x1, q1, v1, w1 = x.copy(), q.copy(), v.copy(), w.copy()
+        for k, b in enumerate(self.free):
+            vn, wn = u_new[6 * k:6 * k + 3], u_new[6 * k + 3:6 * k + 6]
+            vb = (1 - th) * v[b] + th * vn
+            wb = (1 - th) * w[b] + th * wn
+            x1[b] = x[b] + dt * vb
+            q1[b] = quat_normalize(quat_mul(quat_from_rotvec(dt * wb), q[b]))
+            v1[b] = vn
+            w1[b] = wn
+        return x1, q1, v1, w1
+
+    def residual(self, t, state, dt, u_new, F_old, ev):
+        """r(u_new) / dt in N and N mm (momentum balance of the step)."""
+        x, q, v, w = state
+        x1, q1, v1, w1 = self._trial(state, dt, u_new)
+        self.evaluate(t + dt, x1, q1, v1, w1, ev)
+        th = self.theta
+        r = np.empty(self.ndof)
+        for k, b in enumerate(self.free):
+            m = self.m.body_mass[b]
+            r[6 * k:6 * k + 3] = m * (v1[b] - v[b]) / dt - ((1 - th) * F_old[0][b] + th * ev.f[b])
+            L1 = self.world_inertia(q1, b) @ w1[b]
+            L0 = self.world_inertia(q, b) @ w[b]
+            r[6 * k + 3:6 * k + 6] = (L1 - L0) / dt - ((1 - th) * F_old[1][b] + th * ev.tau[b])
+        return r, (x1, q1, v1, w1)
+
+    def jacobian(self, t, state, dt, u, F_old, r0):
+        J = np.empty((self.ndof, self.ndof))
+        ev = self._ev_trial
+        base = 1e-8 / (self.theta * dt)  # ~1e-8 mm / 1e-8 rad of position per perturbation
+        for i in range(self.ndof):
+            eps = base + 1e-8 * abs(u[i])
+            up = u.copy()
+            up[i] += eps
+            rp, _ = self.residual(t, state, dt, up, F_old, ev)
+            J[:, i] = (rp - r0) / eps
+        self.n_jac += 1
+        return J
+
+    def step(self, t, state, dt, F_old):
+        """One step from the accepted state. Returns (new state, Evaluation at it, iterations)."""
+        x, q, v, w = state
+        u = self.pack(v, w)
+        if self.ndof == 0:
+            self.evaluate(t + dt, x, q, v, w)
+            return (x, q, v, w), 0
+        u_scale = np.abs(u) + 1.0
+        fresh = False
+        if self.J is None or self.J_dt != dt:
+            r, _ = self.residual(t, state, dt, u, F_old, self.ev)
+            self.J = self.jacobian(t, state, dt, u, F_old, r)
+            self.J_dt = dt
+            fresh = True
+        r, new = self.residual(t, state, dt, u, F_old, self.ev)
+        for it in range(1, self.max_newton + 1):
+            self.n_newton += 1
+            try:
+                du = np.linalg.solve(self.J, -r)
+            except np.linalg.LinAlgError:
+                du = np.linalg.lstsq(self.J, -r, rcond=None)[0]
+            # trust region: one Newton update moves no body more than MAX_MOVE mm / rad
+            move = self.theta * dt * np.abs(du)
+            worst = max(move.max() / MAX_MOVE, 1e-300)
+            if worst > 1.0:
+                du = du / worst
+            u = u + du
+            r, new = self.residual(t, state, dt, u, F_old, self.ev)
+            if not np.all(np.isfinite(r)):
+                break
+            if worst <= 1.0 and np.all(np.abs(du) <= self.tol * u_scale):
+                return new, it
+            if it == 4 and not fresh:
+                # slow convergence with an old Jacobian: refresh once
+                self.J = self.jacobian(t, state, dt, u, F_old, r)
+                fresh = True
+        self.J = None
+        raise StepFailed(f"Newton did not converge at t = {t:.6g} s, dt = {dt:.3g} s")

@@ -1,0 +1,112 @@
+"""Results on disk: the time-series CSV (appended and flushed per sample) and run.json
+(written atomically). Column names carry their units."""
+from __future__ import annotations
+
+import csv
+import hashlib
+import json
+import os
+import platform
+from pathlib import Path
+
+import numpy as np
+
+from .units import angle_to_deg
+
+
+def _fmt(v) -> str:
+    return repr(float(v)) if isinstance(v, (float, np.floating)) else str(v)
+
+
+class Recorder:
+    """Writes one CSV row per output sample. Extra columns come from `extra(sim)`."""
+
+    def __init__(self, model, path: str | Path, extra=None):
+        self.m = model
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.extra = extra
+        self._fh = open(self.path, "w", newline="")
+        self._w = csv.writer(self._fh)
+        self.columns = None
+        self.rows = 0
+
+    def header(self, extra_cols):
+        m = self.m
+        cols = ["t_s"]
+        for b in m.body_names[1:]:
+            cols += [f"{b}_x_mm", f"{b}_y_mm", f"{b}_z_mm", f"{b}_qw", f"{b}_qx", f"{b}_qy", f"{b}_qz"]
+        for e in m.elem_names:
+            cols += [f"{e}_length_mm", f"{e}_strain", f"{e}_force_N"]
+        for j, jt in zip(m.joint_names, m.joint_type):
+            pos = f"{j}_position_mm" if jt == 1 else f"{j}_angle_deg"
+            cols += [pos, f"{j}_force_N", f"{j}_error_mm", f"{j}_error_deg"]
+        for p in m.pair_names:
+            cols += [f"{p}_force_N", f"{p}_depth_mm", f"{p}_volume_mm3", f"{p}_pieces"]
+        cols += ["kinetic_energy_Nmm", "potential_energy_Nmm"]
+        return cols + list(extra_cols)
+
+    def row(self, sim) -> dict:
+        m, ev = self.m, sim.ev
+        vals = [sim.t]
+        for b in range(1, m.nbody):
+            o, q = sim.frame_pose(b)
+            vals += list(o) + list(q)
+        for e in range(len(m.elem_names)):
+            L = ev.elem_len[e]
+            vals += [L, (L - m.elem_l0[e]) / m.elem_l0[e], ev.elem_tension[e]]
+        for j in range(len(m.joint_names)):
+            pos = ev.joint_pos[j] if m.joint_type[j] == 1 else angle_to_deg(ev.joint_pos[j])
+            vals += [pos, ev.joint_force[j], ev.joint_err_lin[j], angle_to_deg(ev.joint_err_rot[j])]
+        for p in range(len(m.pair_names)):
+            vals += [ev.pair_force[p], ev.pair_depth[p], ev.pair_volume[p], int(ev.pair_npieces[p])]
+        vals += [sim.kinetic_energy(), float(ev.elem_energy.sum() + ev.pair_energy.sum())]
+        return vals
+
+    def sample(self, sim):
+        extra = self.extra(sim) if self.extra else {}
+        if self.columns is None:
+            self.columns = self.header(extra.keys())
+            self._w.writerow(self.columns)
+        self._w.writerow([_fmt(v) for v in self.row(sim) + list(extra.values())])
+        self._fh.flush()
+        self.rows += 1
+
+    def close(self):
+        if not self._fh.closed:
+            self._fh.flush()
+            os.fsync(self._fh.fileno())
+            self._fh.close()
+
+
+def read_csv(path) -> dict:
+    """Read a time-series CSV into {column: np.ndarray}."""
+    with open(path, newline="") as fh:
+        r = csv.reader(fh)
+        head = next(r)
+        rows = [row for row in r if len(row) == len(head)]
+    data = np.array(rows, dtype=float) if rows else np.zeros((0, len(head)))
+    return {h: data[:, i] for i, h in enumerate(head)}
+
+
+def file_digest(paths) -> str:
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(Path(p).read_bytes())
+    return h.hexdigest()
+
+
+def versions() -> dict:
+    import numba
+    import scipy
+    import trimesh
+    from . import __version__
+    return {"finger_sim": __version__, "python": platform.python_version(), "numpy": np.__version__,
+            "scipy": scipy.__version__, "numba": numba.__version__, "trimesh": trimesh.__version__}
+
+
+def write_json_atomic(path, data: dict):
+    path = Path(path)
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2, default=float))
+    os.replace(tmp, path)

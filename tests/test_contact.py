@@ -1,0 +1,135 @@
+"""Penetration volume, centroid, closest points: against closed forms and mesh booleans."""
+import math
+
+import numpy as np
+import pytest
+import trimesh
+
+from finger_sim.contact import ContactMesh, penetration, penetration_pieces
+
+R_BALL = 5.0
+
+
+def cap_volume(r, h):
+    return math.pi * h * h * (3 * r - h) / 3
+
+
+def lens_volume(r1, r2, d):
+    return math.pi * (r1 + r2 - d) ** 2 * (d * d + 2 * d * r2 - 3 * r2 * r2 + 2 * d * r1
+                                           + 6 * r1 * r2 - 3 * r1 * r1) / (12 * d)
+
+
+def boolean_volume(ma, pa, mb, pb):
+    a, b = ma.copy(), mb.copy()
+    a.apply_transform(pa)
+    b.apply_transform(pb)
+    return trimesh.boolean.intersection([a, b], engine="manifold").volume
+
+
+@pytest.fixture(scope="module")
+def sphere6():
+    return trimesh.creation.icosphere(subdivisions=6, radius=R_BALL)
+
+
+@pytest.fixture(scope="module")
+def box():
+    return trimesh.creation.box(extents=[20, 20, 10])  # top face at z = 5
+
+
+def pressed(h):
+    pa = np.eye(4)
+    pa[2, 3] = 5 + R_BALL - h
+    return pa
+
+
+@pytest.mark.parametrize("h", [0.02, 0.05, 0.1, 0.5])
+def test_sphere_into_half_space_matches_mesh_boolean(sphere6, box, h):
+    pa = pressed(h)
+    V, c, p1, p2, x = penetration(sphere6, pa, box, np.eye(4))
+    ref = boolean_volume(sphere6, pa, box, np.eye(4))
+    assert V == pytest.approx(ref, rel=0.01)
+    assert x == pytest.approx(h, rel=0.01)
+    # P1 on the ball's lowest point, P2 straight above it on the plane
+    assert p2[2] == pytest.approx(5.0, abs=1e-9)
+    assert np.hypot(c[0], c[1]) < 1e-6
+
+
+@pytest.mark.parametrize("h", [0.05, 0.1, 0.5])
+def test_sphere_into_half_space_matches_cap_formula(sphere6, box, h):
+    """An 81,920-face icosphere (facets sit inside the true sphere by < 0.6 um) is fine
+    enough for 2 % at h >= 0.05 mm; h = 0.02 mm needs one more subdivision (327k faces,
+    see benchmarks/contact.py)."""
+    V, *_ = penetration(sphere6, pressed(h), box, np.eye(4))
+    assert V == pytest.approx(cap_volume(R_BALL, h), rel=0.02)
+
+
+def test_force_direction_pushes_ball_out(sphere6, box):
+    [piece] = penetration_pieces(sphere6, pressed(0.1), box, np.eye(4))
+    assert piece.normal @ np.array([0, 0, 1.0]) > 0.9999
+
+
+def test_lens_of_two_spheres_on_a_tilted_line():
+    r1, r2, d = 5.0, 4.0, 8.8
+    s1 = trimesh.creation.icosphere(subdivisions=6, radius=r1)
+    s2 = trimesh.creation.icosphere(subdivisions=6, radius=r2)
+    axis = np.array([1.0, 2.0, -0.5]) / np.linalg.norm([1.0, 2.0, -0.5])
+    pa = np.eye(4)
+    pa[:3, 3] = [1.0, -2.0, 0.5]
+    pb = np.eye(4)
+    pb[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [0.3, 0.1, 1])[:3, :3]
+    pb[:3, 3] = pa[:3, 3] + d * axis
+    [piece] = penetration_pieces(s1, pa, s2, pb)
+    assert piece.volume == pytest.approx(lens_volume(r1, r2, d), rel=0.02)
+    assert piece.volume == pytest.approx(boolean_volume(s1, pa, s2, pb), rel=0.01)
+    off = piece.centroid - pa[:3, 3]
+    assert np.linalg.norm(off - (off @ axis) * axis) < 1e-3   # on the centre line
+    assert piece.normal @ (-axis) > 0.999                     # pushes sphere 1 away from 2
+    assert piece.depth == pytest.approx(r1 + r2 - d, rel=0.02)
+
+
+def test_two_disjoint_pieces_each_get_their_own_centroid():
+    """Two 'condyles' pressed into one plate: two pieces, never one centroid in the gap."""
+    ball = trimesh.creation.icosphere(subdivisions=5, radius=3.0)
+    two = trimesh.util.concatenate([ball.copy().apply_translation([-5, 0, 0]),
+                                    ball.copy().apply_translation([5, 0, 0])])
+    plate = trimesh.creation.box(extents=[30, 10, 4])  # top at z = 2
+    pa = np.eye(4)
+    pa[2, 3] = 2 + 3.0 - 0.1
+    pieces = penetration_pieces(two, pa, plate, np.eye(4))
+    assert len(pieces) == 2
+    xs = sorted(p.centroid[0] for p in pieces)
+    assert xs == pytest.approx([-5, 5], abs=1e-3)
+    for p in pieces:
+        assert p.volume == pytest.approx(cap_volume(3.0, 0.1), rel=0.03)
+
+
+def test_apart_gives_zeros():
+    s = trimesh.creation.icosphere(subdivisions=3, radius=1.0)
+    pb = np.eye(4)
+    pb[0, 3] = 2.01
+    assert penetration(s, np.eye(4), s, pb) == (0.0, None, None, None, 0.0)
+
+
+def test_result_is_invariant_under_a_common_rigid_motion(box):
+    s = trimesh.creation.icosphere(subdivisions=5, radius=R_BALL)
+    pa = pressed(0.1)
+    T = trimesh.transformations.rotation_matrix(1.1, [1, -2, 0.5])
+    T[:3, 3] = [3, -7, 11]
+    V0, c0, *_ , x0 = penetration(s, pa, box, np.eye(4))
+    V1, c1, *_ , x1 = penetration(s, T @ pa, box, T)
+    assert V1 == pytest.approx(V0, rel=1e-9)
+    assert x1 == pytest.approx(x0, rel=1e-9)
+    assert np.allclose(T[:3, :3] @ c0 + T[:3, 3], c1, atol=1e-9)
+
+
+def test_concave_socket_volume_matches_boolean():
+    """A ball sunk off-centre into a concave cavity: volume as the mesh boolean says."""
+    from finger_sim.compile import primitive_mesh
+    sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 4})
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=5.0)
+    pa = np.eye(4)
+    pa[:3, 3] = [0.2, -0.1, -0.36]
+    V, c, p1, p2, x = penetration(ball, pa, sock, np.eye(4))
+    assert V == pytest.approx(boolean_volume(ball, pa, sock, np.eye(4)), rel=0.01)
+    expected = np.linalg.norm(pa[:3, 3]) + 5.0 - 5.3   # eccentric ball in the cavity
+    assert x == pytest.approx(expected, rel=0.05)
