@@ -24,7 +24,7 @@ from .dynamics import Evaluation, evaluate
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
 
-MAX_MOVE = 0.05  # mm or rad per Newton update
+MAX_MOVE = 0.01  # mm or rad per Newton update: a fraction of typical contact depths
 
 
 class StepFailed(Exception):
@@ -98,7 +98,9 @@ class Integrator:
     def jacobian(self, t, state, dt, u, F_old, r0):
         J = np.empty((self.ndof, self.ndof))
         ev = self._ev_trial
-        base = 1e-8 / (self.theta * dt)  # ~1e-8 mm / 1e-8 rad of position per perturbation
+        # a small velocity perturbation keeps both the damping (velocity) and the
+        # stiffness (position, theta dt eps) parts of the step well inside one smooth branch
+        base = min(1e-6, 1e-8 / (self.theta * dt))
         for i in range(self.ndof):
             eps = base + 1e-8 * abs(u[i])
             up = u.copy()

@@ -199,7 +199,7 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         "theta": c.number(integ, "theta", "integrator", default=1.0, positive=True),
         "t_end": c.number(integ, "t_end", "integrator", default=1.0, positive=True),
         "output_dt": c.number(integ, "output_dt", "integrator", default=1e-2, positive=True),
-        "newton_tol": c.number(integ, "newton_tol", "integrator", default=1e-10, positive=True),
+        "newton_tol": c.number(integ, "newton_tol", "integrator", default=1e-7, positive=True),
         "max_depth_step": c.number(integ, "max_depth_step", "integrator", default=0.02, positive=True),
         "max_newton": int(c.number(integ, "max_newton", "integrator", default=10, positive=True) or 10),
     }
