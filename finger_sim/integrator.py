@@ -28,7 +28,9 @@ MAX_MOVE = 0.01  # mm or rad per Newton update: a fraction of typical contact de
 
 
 class StepFailed(Exception):
-    pass
+    def __init__(self, msg, best=None):
+        super().__init__(msg)
+        self.best = best      # (state, |r|) of the best Newton iterate
 
 
 class Integrator:
@@ -125,6 +127,7 @@ class Integrator:
             self.J_dt = dt
             fresh = True
         r, new = self.residual(t, state, dt, u, F_old, self.ev)
+        best = (new, float(np.abs(r).max()))
         for it in range(1, self.max_newton + 1):
             self.n_newton += 1
             try:
@@ -140,6 +143,9 @@ class Integrator:
             r, new = self.residual(t, state, dt, u, F_old, self.ev)
             if not np.all(np.isfinite(r)):
                 break
+            rn = float(np.abs(r).max())
+            if rn < best[1]:
+                best = (new, rn)
             if worst <= 1.0 and np.all(np.abs(du) <= self.tol * u_scale):
                 return new, it
             if it == 4 and not fresh:
@@ -147,4 +153,4 @@ class Integrator:
                 self.J = self.jacobian(t, state, dt, u, F_old, r)
                 fresh = True
         self.J = None
-        raise StepFailed(f"Newton did not converge at t = {t:.6g} s, dt = {dt:.3g} s")
+        raise StepFailed(f"Newton did not converge at t = {t:.6g} s, dt = {dt:.3g} s", best)

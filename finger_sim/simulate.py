@@ -34,6 +34,7 @@ class Simulation:
         self.w = model.body_w0.copy()
         self.steps = 0
         self.rejected = 0
+        self.forced = 0      # steps accepted across a force discontinuity
         self.warnings: list[str] = []
         self.integ.evaluate(self.t, self.x, self.q, self.v, self.w)
         self._F = (self.integ.ev.f.copy(), self.integ.ev.tau.copy())
@@ -108,15 +109,23 @@ class Simulation:
             try:
                 new, iters = self.integ.step(self.t, self.state, h, self._F)
             except StepFailed as exc:
-                self.rejected += 1
-                dt = h / 4
-                if dt < cfg["dt_min"]:
-                    worst = int(np.argmax(self.ev.pair_depth)) if len(self.m.pair_names) else -1
-                    pair = self.m.pair_names[worst] if worst >= 0 else None
-                    raise SimulationDiverged(
-                        f"t = {self.t:.6g} s: step size collapsed below {cfg['dt_min']:.3g} s ({exc}); "
-                        f"deepest contact pair: {pair}", self.t, None, pair)
-                continue
+                if h <= cfg["dt_force"] and exc.best is not None and np.all(np.isfinite(exc.best[0][0])):
+                    # a force discontinuity (a contact piece appearing, a closest point
+                    # switching facet) has no implicit solution: step across it with the
+                    # best iterate, re-evaluated so the reported loads match the state
+                    new, iters = exc.best[0], self.integ.max_newton
+                    self.integ.evaluate(self.t + h, *new)
+                    self.forced += 1
+                else:
+                    self.rejected += 1
+                    dt = h / 4
+                    if dt < cfg["dt_min"]:
+                        worst = int(np.argmax(self.ev.pair_depth)) if len(self.m.pair_names) else -1
+                        pair = self.m.pair_names[worst] if worst >= 0 else None
+                        raise SimulationDiverged(
+                            f"t = {self.t:.6g} s: step size collapsed below {cfg['dt_min']:.3g} s ({exc}); "
+                            f"deepest contact pair: {pair}", self.t, None, pair)
+                    continue
             grow = np.max(self.ev.pair_depth - self._depth, initial=0.0)
             if grow > cfg["max_depth_step"] and h > cfg["dt_min"]:
                 # a contact closed faster than the step can resolve: retry smaller

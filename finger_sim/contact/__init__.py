@@ -23,10 +23,23 @@ class Penetration:
     area: float            # footprint area of the piece, mm^2
 
 
+_MESH_CACHE: dict = {}
+
+
 def _as_contact_mesh(mesh, name):
+    """ContactMesh of a trimesh, built once per distinct geometry (keyed by its bytes)."""
     if isinstance(mesh, ContactMesh):
         return mesh
-    return ContactMesh(mesh.vertices, mesh.faces, name=name)
+    import hashlib
+    v = np.ascontiguousarray(mesh.vertices, float)
+    f = np.ascontiguousarray(mesh.faces, np.int64)
+    key = hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest()
+    cm = _MESH_CACHE.get(key)
+    if cm is None:
+        if len(_MESH_CACHE) > 32:
+            _MESH_CACHE.clear()
+        cm = _MESH_CACHE[key] = ContactMesh(v, f, name=name)
+    return cm
 
 
 def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRID):

@@ -110,32 +110,32 @@ def closest_point_triangle(p, a, b, c):
 
 
 @njit(cache=True)
-def _obb_overlap(ca, ua, ha, cb0, ub0, hb, R, t, cb, ub, Rm, Ab, T):
+def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
     """Separating-axis test of box A (A frame) and box B (B frame, placed by R, t).
 
     Ericson, Real-Time Collision Detection 4.4.1: 15 candidate axes.
     """
     # B's centre and axes in A's frame (cb, ub, Rm, Ab, T are scratch)
     for i in range(3):
-        cb[i] = R[i, 0] * cb0[0] + R[i, 1] * cb0[1] + R[i, 2] * cb0[2] + t[i]
+        cb[i] = R[i, 0] * ocB[ib, 0] + R[i, 1] * ocB[ib, 1] + R[i, 2] * ocB[ib, 2] + t[i]
     for j in range(3):
         for i in range(3):
-            ub[j, i] = R[i, 0] * ub0[j, 0] + R[i, 1] * ub0[j, 1] + R[i, 2] * ub0[j, 2]
+            ub[j, i] = R[i, 0] * oaB[ib, j, 0] + R[i, 1] * oaB[ib, j, 1] + R[i, 2] * oaB[ib, j, 2]
     for i in range(3):
         for j in range(3):
-            Rm[i, j] = ua[i, 0] * ub[j, 0] + ua[i, 1] * ub[j, 1] + ua[i, 2] * ub[j, 2]
+            Rm[i, j] = oaA[ia, i, 0] * ub[j, 0] + oaA[ia, i, 1] * ub[j, 1] + oaA[ia, i, 2] * ub[j, 2]
             Ab[i, j] = abs(Rm[i, j]) + 1e-12
-    d0 = cb[0] - ca[0]
-    d1 = cb[1] - ca[1]
-    d2 = cb[2] - ca[2]
+    d0 = cb[0] - ocA[ia, 0]
+    d1 = cb[1] - ocA[ia, 1]
+    d2 = cb[2] - ocA[ia, 2]
     for i in range(3):
-        T[i] = d0 * ua[i, 0] + d1 * ua[i, 1] + d2 * ua[i, 2]
+        T[i] = d0 * oaA[ia, i, 0] + d1 * oaA[ia, i, 1] + d2 * oaA[ia, i, 2]
     for i in range(3):
-        if abs(T[i]) > ha[i] + hb[0] * Ab[i, 0] + hb[1] * Ab[i, 1] + hb[2] * Ab[i, 2]:
+        if abs(T[i]) > ohA[ia, i] + ohB[ib, 0] * Ab[i, 0] + ohB[ib, 1] * Ab[i, 1] + ohB[ib, 2] * Ab[i, 2]:
             return False
     for j in range(3):
         if abs(T[0] * Rm[0, j] + T[1] * Rm[1, j] + T[2] * Rm[2, j]) > \
-                ha[0] * Ab[0, j] + ha[1] * Ab[1, j] + ha[2] * Ab[2, j] + hb[j]:
+                ohA[ia, 0] * Ab[0, j] + ohA[ia, 1] * Ab[1, j] + ohA[ia, 2] * Ab[2, j] + ohB[ib, j]:
             return False
     for i in range(3):
         i1 = (i + 1) % 3
@@ -143,8 +143,8 @@ def _obb_overlap(ca, ua, ha, cb0, ub0, hb, R, t, cb, ub, Rm, Ab, T):
         for j in range(3):
             j1 = (j + 1) % 3
             j2 = (j + 2) % 3
-            ra = ha[i1] * Ab[i2, j] + ha[i2] * Ab[i1, j]
-            rb = hb[j1] * Ab[i, j2] + hb[j2] * Ab[i, j1]
+            ra = ohA[ia, i1] * Ab[i2, j] + ohA[ia, i2] * Ab[i1, j]
+            rb = ohB[ib, j1] * Ab[i, j2] + ohB[ib, j2] * Ab[i, j1]
             if abs(T[i2] * Rm[i1, j] - T[i1] * Rm[i2, j]) > ra + rb:
                 return False
     return True
@@ -226,6 +226,15 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB):
         st[lo] = 1 if cr_exit[kmin] == 1 else 2
         st[hi] = 2 if cr_exit[kmax] == 1 else 1
         i = j
+
+
+@njit(cache=True, inline="always")
+def _vb_fill(vb_cache, vb_stamp, vertB, R, t, k):
+    if vb_stamp[k] == 0:
+        x, y, z = vertB[k, 0], vertB[k, 1], vertB[k, 2]
+        for i in range(3):
+            vb_cache[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
+        vb_stamp[k] = 1
 
 
 @njit(cache=True)
@@ -350,31 +359,59 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
         ia = stack[ns, 0]
         ib = stack[ns, 1]
         nvisit += 1
-        if not _obb_overlap(ocA[ia], oaA[ia], ohA[ia], ocB[ib], oaB[ib], ohB[ib], R, t,
+        if not _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t,
                             s_cb, s_ub, s_Rm, s_Ab, s_T):
             continue
         leafA = cA[ia] > 0
         leafB = cB[ib] > 0
         if leafA and leafB:
             nleaf += 1
+            for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf vertices into A's frame
+                for e in range(3):
+                    _vb_fill(vb, vb_stamp, vBb, R, t, fB[oB[kb], e])
             for ka in range(sA[ia], sA[ia] + cA[ia]):
                 ta = oA[ka]
-                a0 = vA[fA[ta, 0]]
-                a1 = vA[fA[ta, 1]]
-                a2 = vA[fA[ta, 2]]
-                amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(a0[0], a0[1], a0[2], a1[0], a1[1], a1[2], a2[0], a2[1], a2[2])
+                i0 = fA[ta, 0]
+                i1 = fA[ta, 1]
+                i2 = fA[ta, 2]
+                amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
+                    vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+                    vA[i2, 0], vA[i2, 1], vA[i2, 2])
                 for kb in range(sB[ib], sB[ib] + cB[ib]):
                     tb = oB[kb]
-                    b0 = _vb(vb, vb_stamp, vBb, R, t, fB[tb, 0])
-                    b1 = _vb(vb, vb_stamp, vBb, R, t, fB[tb, 1])
-                    b2 = _vb(vb, vb_stamp, vBb, R, t, fB[tb, 2])
-                    bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(b0[0], b0[1], b0[2], b1[0], b1[1], b1[2], b2[0], b2[1], b2[2])
+                    j0 = fB[tb, 0]
+                    j1 = fB[tb, 1]
+                    j2 = fB[tb, 2]
+                    bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
+                        vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
+                        vb[j2, 0], vb[j2, 1], vb[j2, 2])
                     if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
                             amn2 > bmx2 or bmn2 > amx2):
                         continue
+                    a0 = vA[i0]
+                    a1 = vA[i1]
+                    a2 = vA[i2]
+                    b0 = vb[j0]
+                    b1 = vb[j1]
+                    b2 = vb[j2]
                     nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
                     nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
                     nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
+                    # plane rejection (Moller 1997): a triangle wholly on one side of the
+                    # other's plane cannot cross it
+                    na0 = nA[ta, 0]
+                    na1 = nA[ta, 1]
+                    na2 = nA[ta, 2]
+                    da0 = (b0[0] - a0[0]) * na0 + (b0[1] - a0[1]) * na1 + (b0[2] - a0[2]) * na2
+                    da1 = (b1[0] - a0[0]) * na0 + (b1[1] - a0[1]) * na1 + (b1[2] - a0[2]) * na2
+                    da2 = (b2[0] - a0[0]) * na0 + (b2[1] - a0[1]) * na1 + (b2[2] - a0[2]) * na2
+                    if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
+                        continue
+                    db0 = (a0[0] - b0[0]) * nb0 + (a0[1] - b0[1]) * nb1 + (a0[2] - b0[2]) * nb2
+                    db1 = (a1[0] - b0[0]) * nb0 + (a1[1] - b0[1]) * nb1 + (a1[2] - b0[2]) * nb2
+                    db2 = (a2[0] - b0[0]) * nb0 + (a2[1] - b0[1]) * nb1 + (a2[2] - b0[2]) * nb2
+                    if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
+                        continue
                     crossed = False
                     # edges of A's triangle through B's triangle
                     for e in range(3):

@@ -1,0 +1,62 @@
+"""Contact cost: the condyle-in-socket pair (ball ~5k triangles, socket ~10k, 0.05 mm
+overlap). Prints the median microseconds of one `overlap_pieces` evaluation and, in the
+same run, of one python-fcl all-contacts collide() on the same pair.
+
+    python benchmarks/contact.py
+"""
+import time
+
+import fcl
+import numpy as np
+import trimesh
+
+from finger_sim.compile import primitive_mesh
+from finger_sim.contact.geometry import ContactMesh
+from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, overlap_pieces
+
+
+def median_us(fn, n=50):
+    fn()
+    ts = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        fn()
+        ts.append(time.perf_counter() - t0)
+    return 1e6 * float(np.median(ts))
+
+
+def main():
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=5.0)
+    sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 4})
+    A, B = ContactMesh.from_trimesh(ball), ContactMesh.from_trimesh(sock)
+    print(f"ball {A.n_faces} triangles, socket {B.n_faces} triangles")
+    out = np.zeros((MAX_PIECES, PIECE_COLS))
+    diag = np.zeros(8, np.int64)
+    for overlap in (0.0, 0.01, 0.05):
+        z = -(5.3 - 5.0) - overlap          # ball centre below the cavity centre
+        t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
+        us = median_us(lambda: overlap_pieces(A.arrays(), B.arrays(), np.eye(3), t, 48, out, diag))
+        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation, V = {out[0, 0]:.5f} mm^3, "
+              f"x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, leaf pairs {diag[1]}, local tris {diag[6]}")
+    ma = fcl.BVHModel()
+    ma.beginModel(len(ball.vertices), len(ball.faces))
+    ma.addSubModel(ball.vertices, ball.faces)
+    ma.endModel()
+    mb = fcl.BVHModel()
+    mb.beginModel(len(sock.vertices), len(sock.faces))
+    mb.addSubModel(sock.vertices, sock.faces)
+    mb.endModel()
+    oa = fcl.CollisionObject(ma, fcl.Transform(np.eye(3), [0, 0, -0.35]))
+    ob = fcl.CollisionObject(mb, fcl.Transform())
+    req = fcl.CollisionRequest(num_max_contacts=100000, enable_contact=True)
+
+    def collide():
+        res = fcl.CollisionResult()
+        fcl.collide(oa, ob, req, res)
+        return res
+    us_fcl = median_us(collide, n=20)
+    print(f"python-fcl all-contacts collide at 0.05 mm: {us_fcl:9.1f} us ({len(collide().contacts)} contacts)")
+
+
+if __name__ == "__main__":
+    main()
