@@ -11,6 +11,6 @@ bodies:
     density: 1.9
     position: [0.05, -0.03, -0.28]
 contacts:
-  - {name: ball_socket, bodies: [ball, socket], stiffness: 1000, exponent: 1, damping: 1}
+  - {name: ball_socket, bodies: [ball, socket], stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 loads:
   - {type: point_force, body: ball, point: [0, 0, 0], direction: [0, 0, -1], frame: world, value: 10}

@@ -136,7 +136,7 @@ MESH_KEYS = {"primitive", "radius", "subdivisions", "extents", "height", "sectio
 JOINT_KEYS = {"type", "parent", "child", "anchor", "axis", "stiffness", "rotational_stiffness",
               "damping", "rotational_damping", "angle"}
 CONTACT_KEYS = {"bodies", "stiffness", "exponent", "damping", "friction", "grid", "name",
-                "friction_velocity"}
+                "friction_velocity", "normal", "cache_margin"}
 ELEMENT_KEYS = {"type", "points", "stiffness", "eps_star", "rest_length", "damping",
                 "tension_only", "enabled", "scale"}
 POINT_KEYS = {"body", "point"}
@@ -336,6 +336,8 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
             "friction": c.number(ct, "friction", p, default=0.0, min_value=0.0),
             "friction_velocity": c.number(ct, "friction_velocity", p, default=0.1, positive=True),
             "grid": int(c.number(ct, "grid", p, default=48, positive=True) or 48),
+            "normal": c.choice(ct, "normal", p, ("p1p2", "smooth"), default="p1p2"),
+            "cache_margin": c.number(ct, "cache_margin", p, default=0.0, min_value=0.0),
         })
     out["contacts"] = contacts
 

@@ -6,9 +6,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import ContactMesh
-from .volume import MAX_PIECES, PIECE_COLS, STATUS_OK, overlap_pieces
+from .volume import MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, STATUS_OK, overlap_pieces
 
-DEFAULT_GRID = 48  # columns per side of a piece's footprint grid (accuracy study in tests)
+DEFAULT_GRID = 48
+CANDIDATES = 1 << 18  # candidate triangle pairs kept per contact pair  # columns per side of a piece's footprint grid (accuracy study in tests)
 
 
 @dataclass
@@ -42,7 +43,7 @@ def _as_contact_mesh(mesh, name):
     return cm
 
 
-def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRID):
+def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRID, normal: str = "p1p2"):
     """All overlap pieces of two closed meshes (trimesh or ContactMesh) at 4x4 poses (mm)."""
     a = _as_contact_mesh(mesh_a, "mesh_a")
     b = _as_contact_mesh(mesh_b, "mesh_b")
@@ -53,7 +54,9 @@ def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRI
     R = np.ascontiguousarray(Ra.T @ Rb)
     t = np.ascontiguousarray(Ra.T @ (tb - ta))
     out = np.zeros((MAX_PIECES, PIECE_COLS))
-    n, status = overlap_pieces(a.arrays(), b.arrays(), R, t, grid_n, out, np.zeros(8, np.int64))
+    mode = NORMAL_SMOOTH if normal == "smooth" else NORMAL_P1P2
+    n, status = overlap_pieces(a.arrays(), b.arrays(), R, t, grid_n, out, np.zeros(8, np.int64), mode,
+                               np.zeros((CANDIDATES, 2), np.int64), np.zeros(16))
     if status != STATUS_OK:
         import warnings
         warnings.warn(f"contact between {a.name} and {b.name}: status {status} (incomplete result)")

@@ -15,6 +15,7 @@ MESH_FIELDS = (
     "vert",       # (nv, 3) float64  vertex positions, body frame (mm)
     "face",       # (nf, 3) int64    vertex indices, counter-clockwise seen from outside
     "face_n",     # (nf, 3) float64  unit outward normals
+    "vert_n",     # (nv, 3) float64  unit outward vertex normals (angle-free area weighting)
     "node_c",     # (nn, 3) float64  OBB centres
     "node_ax",    # (nn, 3, 3) float64  OBB axes as rows (unit, orthogonal)
     "node_h",     # (nn, 3) float64  OBB half extents along those axes
@@ -126,6 +127,10 @@ class ContactMesh:
         n = np.cross(e1, e2)
         area2 = np.linalg.norm(n, axis=1)
         self.face_n = n / np.where(area2 > 0, area2, 1.0)[:, None]
+        vn = np.zeros_like(vert)
+        for k in range(3):
+            np.add.at(vn, face[:, k], n)   # n = 2 * area * normal: area weighting
+        self.vert_n = vn / np.maximum(np.linalg.norm(vn, axis=1), 1e-300)[:, None]
         self.volume = float(np.einsum("ij,ij->i", vert[face[:, 0]], n).sum() / 6.0)
         if self.volume <= 0:
             raise ValueError(f"{name}: mesh has non-positive volume {self.volume:.3g} mm^3 "

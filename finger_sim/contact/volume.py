@@ -31,6 +31,9 @@ PIECE_COLS = 15         # V, c, p1, p2, n, x, footprint area
 MAX_PIECES = 16
 MAX_HITS = 12           # surface crossings kept per column
 
+NORMAL_P1P2 = 0        # n = unit(P1 -> P2), x = |P1 P2|  (MODEL.md section 2 as written)
+NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 - P1) . n
+
 STATUS_OK = 0
 STATUS_OVERFLOW = 1     # a scratch buffer filled up: result incomplete
 STATUS_DEEP = 2         # the inside region flooded too far: penetration beyond the local model
@@ -110,7 +113,7 @@ def closest_point_triangle(p, a, b, c):
 
 
 @njit(cache=True)
-def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
+def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T, margin):
     """Separating-axis test of box A (A frame) and box B (B frame, placed by R, t).
 
     Ericson, Real-Time Collision Detection 4.4.1: 15 candidate axes.
@@ -131,11 +134,11 @@ def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
     for i in range(3):
         T[i] = d0 * oaA[ia, i, 0] + d1 * oaA[ia, i, 1] + d2 * oaA[ia, i, 2]
     for i in range(3):
-        if abs(T[i]) > ohA[ia, i] + ohB[ib, 0] * Ab[i, 0] + ohB[ib, 1] * Ab[i, 1] + ohB[ib, 2] * Ab[i, 2]:
+        if abs(T[i]) > (ohA[ia, i] + margin) + ohB[ib, 0] * Ab[i, 0] + ohB[ib, 1] * Ab[i, 1] + ohB[ib, 2] * Ab[i, 2]:
             return False
     for j in range(3):
         if abs(T[0] * Rm[0, j] + T[1] * Rm[1, j] + T[2] * Rm[2, j]) > \
-                ohA[ia, 0] * Ab[0, j] + ohA[ia, 1] * Ab[1, j] + ohA[ia, 2] * Ab[2, j] + ohB[ib, j]:
+                (ohA[ia, 0] + margin) * Ab[0, j] + (ohA[ia, 1] + margin) * Ab[1, j] + (ohA[ia, 2] + margin) * Ab[2, j] + ohB[ib, j]:
             return False
     for i in range(3):
         i1 = (i + 1) % 3
@@ -143,11 +146,49 @@ def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
         for j in range(3):
             j1 = (j + 1) % 3
             j2 = (j + 2) % 3
-            ra = ohA[ia, i1] * Ab[i2, j] + ohA[ia, i2] * Ab[i1, j]
+            ra = (ohA[ia, i1] + margin) * Ab[i2, j] + (ohA[ia, i2] + margin) * Ab[i1, j]
             rb = ohB[ib, j1] * Ab[i, j2] + ohB[ib, j2] * Ab[i, j1]
             if abs(T[i2] * Rm[i1, j] - T[i1] * Rm[i2, j]) > ra + rb:
                 return False
     return True
+
+
+@njit(cache=True)
+def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Closest point to p on triangle abc as barycentric weights (wa, wb, wc); no allocation."""
+    abx, aby, abz = bx - ax, by - ay, bz - az
+    acx, acy, acz = cx - ax, cy - ay, cz - az
+    apx, apy, apz = px - ax, py - ay, pz - az
+    d1 = abx * apx + aby * apy + abz * apz
+    d2 = acx * apx + acy * apy + acz * apz
+    if d1 <= 0.0 and d2 <= 0.0:
+        return 1.0, 0.0, 0.0
+    bpx, bpy, bpz = px - bx, py - by, pz - bz
+    d3 = abx * bpx + aby * bpy + abz * bpz
+    d4 = acx * bpx + acy * bpy + acz * bpz
+    if d3 >= 0.0 and d4 <= d3:
+        return 0.0, 1.0, 0.0
+    vc = d1 * d4 - d3 * d2
+    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
+        v = d1 / (d1 - d3)
+        return 1.0 - v, v, 0.0
+    cpx, cpy, cpz = px - cx, py - cy, pz - cz
+    d5 = abx * cpx + aby * cpy + abz * cpz
+    d6 = acx * cpx + acy * cpy + acz * cpz
+    if d6 >= 0.0 and d5 <= d6:
+        return 0.0, 0.0, 1.0
+    vb = d5 * d2 - d1 * d6
+    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
+        w = d2 / (d2 - d6)
+        return 1.0 - w, 0.0, w
+    va = d3 * d6 - d5 * d4
+    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
+        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
+        return 0.0, 1.0 - w, w
+    den = 1.0 / (va + vb + vc)
+    v = vb * den
+    w = vc * den
+    return 1.0 - v - w, v, w
 
 
 @njit(cache=True)
@@ -310,7 +351,7 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 
 @njit(cache=True)
-def overlap_pieces(A, B, R, t, grid_n, out, diag):
+def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cache_tri, cache_f):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
@@ -318,8 +359,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
     triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
     Returns (number of pieces, status).
     """
-    (vA, fA, nA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
-    (vBb, fB, nBb, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
     nvA = vA.shape[0]
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
@@ -342,7 +383,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
     cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     ncr = 0
-    # --- 1. simultaneous BVH descent
+    # --- 1a. candidate triangle pairs: from the cache while the relative pose has moved
+    # less than the margin since it was built, else from a simultaneous OBB-tree descent
     s_cb = np.empty(3)
     s_ub = np.empty((3, 3))
     s_Rm = np.empty((3, 3))
@@ -350,136 +392,195 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
     s_T = np.empty(3)
     nvisit = 0
     nleaf = 0
-    stack = np.empty((4096, 2), np.int64)
-    stack[0, 0] = 0
-    stack[0, 1] = 0
-    ns = 1
-    while ns > 0:
-        ns -= 1
-        ia = stack[ns, 0]
-        ib = stack[ns, 1]
-        nvisit += 1
-        if not _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t,
-                            s_cb, s_ub, s_Rm, s_Ab, s_T):
-            continue
-        leafA = cA[ia] > 0
-        leafB = cB[ib] > 0
-        if leafA and leafB:
-            nleaf += 1
-            for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf vertices into A's frame
-                for e in range(3):
-                    _vb_fill(vb, vb_stamp, vBb, R, t, fB[oB[kb], e])
-            for ka in range(sA[ia], sA[ia] + cA[ia]):
-                ta = oA[ka]
-                i0 = fA[ta, 0]
-                i1 = fA[ta, 1]
-                i2 = fA[ta, 2]
-                amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
-                    vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
-                    vA[i2, 0], vA[i2, 1], vA[i2, 2])
-                for kb in range(sB[ib], sB[ib] + cB[ib]):
-                    tb = oB[kb]
-                    j0 = fB[tb, 0]
-                    j1 = fB[tb, 1]
-                    j2 = fB[tb, 2]
-                    bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
-                        vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
-                        vb[j2, 0], vb[j2, 1], vb[j2, 2])
-                    if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
-                            amn2 > bmx2 or bmn2 > amx2):
-                        continue
-                    a0 = vA[i0]
-                    a1 = vA[i1]
-                    a2 = vA[i2]
-                    b0 = vb[j0]
-                    b1 = vb[j1]
-                    b2 = vb[j2]
-                    nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
-                    nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
-                    nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
-                    # plane rejection (Moller 1997): a triangle wholly on one side of the
-                    # other's plane cannot cross it
-                    na0 = nA[ta, 0]
-                    na1 = nA[ta, 1]
-                    na2 = nA[ta, 2]
-                    da0 = (b0[0] - a0[0]) * na0 + (b0[1] - a0[1]) * na1 + (b0[2] - a0[2]) * na2
-                    da1 = (b1[0] - a0[0]) * na0 + (b1[1] - a0[1]) * na1 + (b1[2] - a0[2]) * na2
-                    da2 = (b2[0] - a0[0]) * na0 + (b2[1] - a0[1]) * na1 + (b2[2] - a0[2]) * na2
-                    if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
-                        continue
-                    db0 = (a0[0] - b0[0]) * nb0 + (a0[1] - b0[1]) * nb1 + (a0[2] - b0[2]) * nb2
-                    db1 = (a1[0] - b0[0]) * nb0 + (a1[1] - b0[1]) * nb1 + (a1[2] - b0[2]) * nb2
-                    db2 = (a2[0] - b0[0]) * nb0 + (a2[1] - b0[1]) * nb1 + (a2[2] - b0[2]) * nb2
-                    if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
-                        continue
-                    crossed = False
-                    # edges of A's triangle through B's triangle
+    margin = cache_f[14]
+    use_cache = False
+    if cache_f[0] > 0.0:
+        dR = 0.0
+        for i in range(3):
+            for j in range(3):
+                dR += (R[i, j] - cache_f[2 + 3 * i + j]) ** 2
+        dt2 = 0.0
+        for i in range(3):
+            dt2 += (t[i] - cache_f[11 + i]) ** 2
+        use_cache = math.sqrt(dR) * cache_f[15] + math.sqrt(dt2) < margin
+    if use_cache:
+        ncand = int(cache_f[1])
+    else:
+        ncand = 0
+        cache_f[0] = 0.0
+        overflow_c = False
+        stack = np.empty((4096, 2), np.int64)
+        stack[0, 0] = 0
+        stack[0, 1] = 0
+        ns = 1
+        while ns > 0:
+            ns -= 1
+            ia = stack[ns, 0]
+            ib = stack[ns, 1]
+            nvisit += 1
+            if not _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t,
+                                s_cb, s_ub, s_Rm, s_Ab, s_T, margin):
+                continue
+            leafA = cA[ia] > 0
+            leafB = cB[ib] > 0
+            if leafA and leafB:
+                nleaf += 1
+                for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf vertices into A's frame
                     for e in range(3):
-                        pi = fA[ta, e]
-                        qi = fA[ta, (e + 1) % 3]
-                        p = vA[pi]
-                        q = vA[qi]
-                        hit, s, x0, x1, x2 = _seg_tri(p, q, b0, b1, b2)
-                        if hit:
-                            crossed = True
-                            d = (q[0] - p[0]) * nb0 + (q[1] - p[1]) * nb1 + (q[2] - p[2]) * nb2
-                            if ncr < cap:
-                                _record(cr_key, cr_s, cr_exit, ncr, 0, pi, qi, nvA, s, d > 0.0)
-                                cr_pair[ncr] = npair
-                                cr_other[ncr] = tb
-                                ncr += 1
-                            if nx < cap:
-                                xpt[nx, 0] = x0
-                                xpt[nx, 1] = x1
-                                xpt[nx, 2] = x2
-                                xpt_pair[nx] = npair
-                                nx += 1
-                    # edges of B's triangle through A's triangle
-                    for e in range(3):
-                        pi = fB[tb, e]
-                        qi = fB[tb, (e + 1) % 3]
-                        p = _vb(vb, vb_stamp, vBb, R, t, pi)
-                        q = _vb(vb, vb_stamp, vBb, R, t, qi)
-                        hit, s, x0, x1, x2 = _seg_tri(p, q, a0, a1, a2)
-                        if hit:
-                            crossed = True
-                            d = (q[0] - p[0]) * nA[ta, 0] + (q[1] - p[1]) * nA[ta, 1] + (q[2] - p[2]) * nA[ta, 2]
-                            if ncr < cap:
-                                _record(cr_key, cr_s, cr_exit, ncr, 1, pi, qi, nvB, s, d > 0.0)
-                                cr_pair[ncr] = npair
-                                cr_other[ncr] = ta
-                                ncr += 1
-                            if nx < cap:
-                                xpt[nx, 0] = x0
-                                xpt[nx, 1] = x1
-                                xpt[nx, 2] = x2
-                                xpt_pair[nx] = npair
-                                nx += 1
-                    if crossed:
-                        if npair < cap:
-                            pair_a[npair] = ta
-                            pair_b[npair] = tb
-                            npair += 1
+                        _vb_fill(vb, vb_stamp, vBb, R, t, fB[oB[kb], e])
+                for ka in range(sA[ia], sA[ia] + cA[ia]):
+                    ta = oA[ka]
+                    i0 = fA[ta, 0]
+                    i1 = fA[ta, 1]
+                    i2 = fA[ta, 2]
+                    amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
+                        vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+                        vA[i2, 0], vA[i2, 1], vA[i2, 2])
+                    for kb in range(sB[ib], sB[ib] + cB[ib]):
+                        tb = oB[kb]
+                        j0 = fB[tb, 0]
+                        j1 = fB[tb, 1]
+                        j2 = fB[tb, 2]
+                        bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
+                            vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
+                            vb[j2, 0], vb[j2, 1], vb[j2, 2])
+                        if (amn0 > bmx0 + margin or bmn0 > amx0 + margin or amn1 > bmx1 + margin or
+                                bmn1 > amx1 + margin or amn2 > bmx2 + margin or bmn2 > amx2 + margin):
+                            continue
+                        if ncand < cache_tri.shape[0]:
+                            cache_tri[ncand, 0] = ta
+                            cache_tri[ncand, 1] = tb
+                            ncand += 1
                         else:
-                            status = STATUS_OVERFLOW
-            continue
-        if ns + 2 > stack.shape[0]:
+                            overflow_c = True
+                continue
+            if ns + 2 > stack.shape[0]:
+                status = STATUS_OVERFLOW
+                continue
+            # split the node with the larger box (a leaf cannot be split)
+            ea = ohA[ia, 0]
+            eb = ohB[ib, 0]
+            if leafB or (not leafA and ea >= eb):
+                stack[ns, 0] = lA[ia]
+                stack[ns, 1] = ib
+                stack[ns + 1, 0] = rA[ia]
+                stack[ns + 1, 1] = ib
+            else:
+                stack[ns, 0] = ia
+                stack[ns, 1] = lB[ib]
+                stack[ns + 1, 0] = ia
+                stack[ns + 1, 1] = rB[ib]
+            ns += 2
+        if overflow_c:
             status = STATUS_OVERFLOW
+        elif margin > 0.0:
+            rb = 0.0
+            for k in range(nvB):
+                rb = max(rb, vBb[k, 0] ** 2 + vBb[k, 1] ** 2 + vBb[k, 2] ** 2)
+            cache_f[0] = 1.0
+            cache_f[1] = ncand
+            for i in range(3):
+                for j in range(3):
+                    cache_f[2 + 3 * i + j] = R[i, j]
+                cache_f[11 + i] = t[i]
+            cache_f[15] = math.sqrt(rb)
+    # --- 1b. exact tests of the candidates: edge crossings
+    for kc in range(ncand):
+        ta = cache_tri[kc, 0]
+        tb = cache_tri[kc, 1]
+        i0 = fA[ta, 0]
+        i1 = fA[ta, 1]
+        i2 = fA[ta, 2]
+        j0 = fB[tb, 0]
+        j1 = fB[tb, 1]
+        j2 = fB[tb, 2]
+        _vb_fill(vb, vb_stamp, vBb, R, t, j0)
+        _vb_fill(vb, vb_stamp, vBb, R, t, j1)
+        _vb_fill(vb, vb_stamp, vBb, R, t, j2)
+        amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
+            vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+            vA[i2, 0], vA[i2, 1], vA[i2, 2])
+        bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
+            vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
+            vb[j2, 0], vb[j2, 1], vb[j2, 2])
+        if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
+                amn2 > bmx2 or bmn2 > amx2):
             continue
-        # split the node with the larger box (a leaf cannot be split)
-        ea = ohA[ia, 0]
-        eb = ohB[ib, 0]
-        if leafB or (not leafA and ea >= eb):
-            stack[ns, 0] = lA[ia]
-            stack[ns, 1] = ib
-            stack[ns + 1, 0] = rA[ia]
-            stack[ns + 1, 1] = ib
-        else:
-            stack[ns, 0] = ia
-            stack[ns, 1] = lB[ib]
-            stack[ns + 1, 0] = ia
-            stack[ns + 1, 1] = rB[ib]
-        ns += 2
+        a0 = vA[i0]
+        a1 = vA[i1]
+        a2 = vA[i2]
+        b0 = vb[j0]
+        b1 = vb[j1]
+        b2 = vb[j2]
+        nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
+        nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
+        nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
+        # plane rejection (Moller 1997): a triangle wholly on one side of the
+        # other's plane cannot cross it
+        na0 = nA[ta, 0]
+        na1 = nA[ta, 1]
+        na2 = nA[ta, 2]
+        da0 = (b0[0] - a0[0]) * na0 + (b0[1] - a0[1]) * na1 + (b0[2] - a0[2]) * na2
+        da1 = (b1[0] - a0[0]) * na0 + (b1[1] - a0[1]) * na1 + (b1[2] - a0[2]) * na2
+        da2 = (b2[0] - a0[0]) * na0 + (b2[1] - a0[1]) * na1 + (b2[2] - a0[2]) * na2
+        if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
+            continue
+        db0 = (a0[0] - b0[0]) * nb0 + (a0[1] - b0[1]) * nb1 + (a0[2] - b0[2]) * nb2
+        db1 = (a1[0] - b0[0]) * nb0 + (a1[1] - b0[1]) * nb1 + (a1[2] - b0[2]) * nb2
+        db2 = (a2[0] - b0[0]) * nb0 + (a2[1] - b0[1]) * nb1 + (a2[2] - b0[2]) * nb2
+        if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
+            continue
+        crossed = False
+        # edges of A's triangle through B's triangle
+        for e in range(3):
+            pi = fA[ta, e]
+            qi = fA[ta, (e + 1) % 3]
+            p = vA[pi]
+            q = vA[qi]
+            hit, s, x0, x1, x2 = _seg_tri(p, q, b0, b1, b2)
+            if hit:
+                crossed = True
+                d = (q[0] - p[0]) * nb0 + (q[1] - p[1]) * nb1 + (q[2] - p[2]) * nb2
+                if ncr < cap:
+                    _record(cr_key, cr_s, cr_exit, ncr, 0, pi, qi, nvA, s, d > 0.0)
+                    cr_pair[ncr] = npair
+                    cr_other[ncr] = tb
+                    ncr += 1
+                if nx < cap:
+                    xpt[nx, 0] = x0
+                    xpt[nx, 1] = x1
+                    xpt[nx, 2] = x2
+                    xpt_pair[nx] = npair
+                    nx += 1
+        # edges of B's triangle through A's triangle
+        for e in range(3):
+            pi = fB[tb, e]
+            qi = fB[tb, (e + 1) % 3]
+            p = _vb(vb, vb_stamp, vBb, R, t, pi)
+            q = _vb(vb, vb_stamp, vBb, R, t, qi)
+            hit, s, x0, x1, x2 = _seg_tri(p, q, a0, a1, a2)
+            if hit:
+                crossed = True
+                d = (q[0] - p[0]) * nA[ta, 0] + (q[1] - p[1]) * nA[ta, 1] + (q[2] - p[2]) * nA[ta, 2]
+                if ncr < cap:
+                    _record(cr_key, cr_s, cr_exit, ncr, 1, pi, qi, nvB, s, d > 0.0)
+                    cr_pair[ncr] = npair
+                    cr_other[ncr] = ta
+                    ncr += 1
+                if nx < cap:
+                    xpt[nx, 0] = x0
+                    xpt[nx, 1] = x1
+                    xpt[nx, 2] = x2
+                    xpt_pair[nx] = npair
+                    nx += 1
+        if crossed:
+            if npair < cap:
+                pair_a[npair] = ta
+                pair_b[npair] = tb
+                npair += 1
+            else:
+                status = STATUS_OVERFLOW
+
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
@@ -609,17 +710,19 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
             continue
         tri = loc_tri[it]
         if loc_mesh[it] == 0:
-            a0 = vA[fA[tri, 0]]
-            a1 = vA[fA[tri, 1]]
-            a2 = vA[fA[tri, 2]]
+            V = vA
+            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
             w = -1.0
         else:
-            a0 = _vb(vb, vb_stamp, vBb, R, t, fB[tri, 0])
-            a1 = _vb(vb, vb_stamp, vBb, R, t, fB[tri, 1])
-            a2 = _vb(vb, vb_stamp, vBb, R, t, fB[tri, 2])
+            V = vb
+            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
             w = 1.0
-        cr = np.cross(a1 - a0, a2 - a0)  # 2 * area * outward normal
-        nrm[pc] += w * cr
+        ux, uy, uz = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
+        wx, wy, wz = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
+        # 2 * area * outward normal
+        nrm[pc, 0] += w * (uy * wz - uz * wy)
+        nrm[pc, 1] += w * (uz * wx - ux * wz)
+        nrm[pc, 2] += w * (ux * wy - uy * wx)
     out[:, :] = 0.0
     for pc in range(npiece):
         nn = math.sqrt(nrm[pc, 0] ** 2 + nrm[pc, 1] ** 2 + nrm[pc, 2] ** 2)
@@ -674,24 +777,31 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
         du = (umax - umin + 2 * pad_u) / grid_n
         dv = (vmax - vmin + 2 * pad_v) / grid_n
         hit_cnt[:] = 0
+        n0, n1, n2 = n[0], n[1], n[2]
+        e10, e11, e12 = e1[0], e1[1], e1[2]
+        e20, e21, e22 = e2[0], e2[1], e2[2]
         for it in range(nloc):
             if piece[it] != pc:
                 continue
             tri = loc_tri[it]
             if loc_mesh[it] == 0:
-                a0 = vA[fA[tri, 0]]
-                a1 = vA[fA[tri, 1]]
-                a2 = vA[fA[tri, 2]]
-                sense = 1 if (nA[tri] @ n) > 0.0 else -1
+                V = vA
+                i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
                 mid = 0
             else:
-                a0 = vb[fB[tri, 0]]
-                a1 = vb[fB[tri, 1]]
-                a2 = vb[fB[tri, 2]]
-                cr = np.cross(a1 - a0, a2 - a0)
-                sense = 1 if (cr @ n) > 0.0 else -1
+                V = vb
+                i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
                 mid = 1
-            if _raster(a0 @ e1, a0 @ e2, a0 @ n, a1 @ e1, a1 @ e2, a1 @ n, a2 @ e1, a2 @ e2, a2 @ n,
+            x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
+            x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
+            x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
+            ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
+            wx, wy, wz = x2 - x0, y2 - y0, z2 - z0
+            facing = (uy * wz - uz * wy) * n0 + (uz * wx - ux * wz) * n1 + (ux * wy - uy * wx) * n2
+            sense = 1 if facing > 0.0 else -1
+            if _raster(x0 * e10 + y0 * e11 + z0 * e12, x0 * e20 + y0 * e21 + z0 * e22, x0 * n0 + y0 * n1 + z0 * n2,
+                       x1 * e10 + y1 * e11 + z1 * e12, x1 * e20 + y1 * e21 + z1 * e22, x1 * n0 + y1 * n1 + z1 * n2,
+                       x2 * e10 + y2 * e11 + z2 * e12, x2 * e20 + y2 * e21 + z2 * e22, x2 * n0 + y2 * n1 + z2 * n2,
                        sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
                 status = STATUS_OVERFLOW
         vol = 0.0
@@ -763,26 +873,50 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag):
         best2 = 1e300
         p1 = c.copy()
         p2 = c.copy()
+        m1 = np.zeros(3)   # interpolated outward vertex normal at p1 (A) and p2 (B)
+        m2 = np.zeros(3)
+        cx, cy, cz = c[0], c[1], c[2]
         for it in range(nloc):
             if piece[it] != pc:
                 continue
             tri = loc_tri[it]
             if loc_mesh[it] == 0:
-                cp = closest_point_triangle(c, vA[fA[tri, 0]], vA[fA[tri, 1]], vA[fA[tri, 2]])
-                d = (cp - c) @ (cp - c)
+                V = vA
+                i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+            else:
+                V = vb
+                i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+            wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1], V[i1, 2],
+                                       V[i2, 0], V[i2, 1], V[i2, 2])
+            qx = wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0]
+            qy = wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1]
+            qz = wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2]
+            d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
+            if loc_mesh[it] == 0:
                 if d < best1:
                     best1 = d
-                    p1 = cp
+                    p1[0], p1[1], p1[2] = qx, qy, qz
+                    for k in range(3):
+                        m1[k] = wa * vnA[i0, k] + wb * vnA[i1, k] + wc * vnA[i2, k]
             else:
-                cp = closest_point_triangle(c, vb[fB[tri, 0]], vb[fB[tri, 1]], vb[fB[tri, 2]])
-                d = (cp - c) @ (cp - c)
                 if d < best2:
                     best2 = d
-                    p2 = cp
+                    p2[0], p2[1], p2[2] = qx, qy, qz
+                    for k in range(3):
+                        m2[k] = R[k, 0] * (wa * vnB[i0, 0] + wb * vnB[i1, 0] + wc * vnB[i2, 0]) + \
+                            R[k, 1] * (wa * vnB[i0, 1] + wb * vnB[i1, 1] + wc * vnB[i2, 1]) + \
+                            R[k, 2] * (wa * vnB[i0, 2] + wb * vnB[i1, 2] + wc * vnB[i2, 2])
         dvec = p2 - p1
         x = math.sqrt(dvec @ dvec)
         nc = n
-        if x > 1e-12 and (dvec @ n) > 0.0:
+        if normal_mode == NORMAL_SMOOTH:
+            # smooth-surface limit of the P1 -> P2 direction: the two interpolated normals
+            sm = m2 - m1
+            sn = math.sqrt(sm @ sm)
+            if sn > 1e-12:
+                nc = sm / sn
+                x = max(0.0, dvec @ nc)
+        elif x > 1e-12 and (dvec @ n) > 0.0:
             nc = dvec / x
         out[pc, 0] = vol
         out[pc, 1:4] = c
