@@ -1,7 +1,9 @@
 # A ball (r = 5 mm) in a concave spherical socket (radius gap 0.3 mm), pressed with 10 N.
 # Expected rest: K x = 10 N -> x = 0.01 mm, centred.
 name: socket
-integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.5, output_dt: 0.01}
+# position_tol: Newton stops once its update moves the ball < 2e-5 mm (0.02 N at K = 1000 N/mm):
+# the faceted contact force is only piecewise smooth below that scale.
+integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.5, output_dt: 0.01, position_tol: 2.0e-5}
 bodies:
   socket:
     mesh: {primitive: socket, radius: 8, inner_radius: 5.3, subdivisions: 4}

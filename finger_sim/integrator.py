@@ -40,6 +40,7 @@ class Integrator:
         self.theta = float(theta if theta is not None else cfg["theta"])
         self.tol = float(newton_tol if newton_tol is not None else cfg["newton_tol"])
         self.max_newton = int(max_newton if max_newton is not None else cfg["max_newton"])
+        self.pos_tol = float(cfg.get("position_tol", 0.0))
         self.free = model.free_bodies
         self.ndof = 6 * len(self.free)
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
@@ -121,32 +122,45 @@ class Integrator:
             return (x, q, v, w), 0
         u_scale = np.abs(u) + 1.0
         fresh = False
+        r, new = self.residual(t, state, dt, u, F_old, self.ev)
         if self.J is None or self.J_dt != dt:
-            r, _ = self.residual(t, state, dt, u, F_old, self.ev)
             self.J = self.jacobian(t, state, dt, u, F_old, r)
             self.J_dt = dt
             fresh = True
-        r, new = self.residual(t, state, dt, u, F_old, self.ev)
-        best = (new, float(np.abs(r).max()))
+        rn = float(np.abs(r).max())
+        best = (new, rn)
         for it in range(1, self.max_newton + 1):
             self.n_newton += 1
             try:
                 du = np.linalg.solve(self.J, -r)
             except np.linalg.LinAlgError:
                 du = np.linalg.lstsq(self.J, -r, rcond=None)[0]
-            # trust region: one Newton update moves no body more than MAX_MOVE mm / rad
+            # converged when the full Newton update is negligible in velocity, or in
+            # position: the contact force is only piecewise smooth (quadrature, facets),
+            # so the last digits of velocity can keep flipping while the pose is fixed
             move = self.theta * dt * np.abs(du)
+            done = bool(np.all(np.abs(du) <= self.tol * u_scale) or np.all(move <= self.pos_tol))
+            # trust region: one Newton update moves no body more than MAX_MOVE mm / rad
             worst = max(move.max() / MAX_MOVE, 1e-300)
             if worst > 1.0:
                 du = du / worst
+                move = move / worst
+            # backtracking: a kink in the force (facets, quadrature) can make full
+            # Newton updates cycle; halve the update until the residual decreases
+            for _ in range(4):
+                r_try, new_try = self.residual(t, state, dt, u + du, F_old, self.ev)
+                rn_try = float(np.abs(r_try).max()) if np.all(np.isfinite(r_try)) else np.inf
+                if done or rn_try < rn:
+                    break
+                du = 0.5 * du
+                move = 0.5 * move
             u = u + du
-            r, new = self.residual(t, state, dt, u, F_old, self.ev)
-            if not np.all(np.isfinite(r)):
+            r, new, rn = r_try, new_try, rn_try
+            if not np.isfinite(rn):
                 break
-            rn = float(np.abs(r).max())
             if rn < best[1]:
                 best = (new, rn)
-            if worst <= 1.0 and np.all(np.abs(du) <= self.tol * u_scale):
+            if done:
                 return new, it
             if it == 4 and not fresh:
                 # slow convergence with an old Jacobian: refresh once

@@ -18,7 +18,7 @@ def model_of(scene):
 
 def test_torque_free_asymmetric_body_keeps_angular_momentum_and_matches_euler():
     scene = {
-        "integrator": {"dt": 1e-3, "dt_max": 1e-3, "theta": 0.5, "newton_tol": 1e-13, "t_end": 1.0},
+        "integrator": {"dt": 1e-3, "dt_max": 1e-3, "theta": 0.5, "newton_tol": 1e-13, "position_tol": 1e-14, "t_end": 1.0},
         "bodies": {"brick": {"mesh": {"primitive": "box", "extents": [10, 6, 3]}, "density": 1.0,
                              "angular_velocity": [60.0, 300.0, 30.0]}},   # deg/s, near the unstable axis
     }
@@ -54,7 +54,7 @@ def test_torque_free_asymmetric_body_keeps_angular_momentum_and_matches_euler():
 def test_undamped_spring_mass_conserves_energy():
     k, mass = 1.0, 1.0            # N/mm, g  -> omega = 1000 rad/s
     scene = {
-        "integrator": {"dt": 1e-4, "dt_max": 1e-4, "theta": 0.5, "newton_tol": 1e-12},
+        "integrator": {"dt": 1e-4, "dt_max": 1e-4, "theta": 0.5, "newton_tol": 1e-12, "position_tol": 1e-12},
         "bodies": {"bob": {"mesh": {"primitive": "sphere", "radius": 1.0, "subdivisions": 2}, "mass": mass,
                            "position": [11.0, 0, 0]}},
         "elements": {"s": {"type": "spring", "stiffness": k, "rest_length": 10.0, "damping": 0.0,
