@@ -21,6 +21,7 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import Evaluation, evaluate
+from .jacobian import JacobianAssembler
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
 
@@ -41,8 +42,10 @@ class Integrator:
         self.tol = float(newton_tol if newton_tol is not None else cfg["newton_tol"])
         self.max_newton = int(max_newton if max_newton is not None else cfg["max_newton"])
         self.pos_tol = float(cfg.get("position_tol", 0.0))
+        self.jacobian_kind = cfg.get("jacobian", "analytic")
         self.free = model.free_bodies
         self.ndof = 6 * len(self.free)
+        self.assembler = JacobianAssembler(model, self.free)
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
@@ -123,7 +126,11 @@ class Integrator:
         u_scale = np.abs(u) + 1.0
         fresh = False
         r, new = self.residual(t, state, dt, u, F_old, self.ev)
-        if self.J is None or self.J_dt != dt:
+        if self.jacobian_kind == "analytic":
+            self.J = self.assembler.assemble(new, self.ev, dt, self.theta)
+            self.n_jac += 1
+            fresh = True
+        elif self.J is None or self.J_dt != dt:
             self.J = self.jacobian(t, state, dt, u, F_old, r)
             self.J_dt = dt
             fresh = True
@@ -166,5 +173,8 @@ class Integrator:
                 # slow convergence with an old Jacobian: refresh once
                 self.J = self.jacobian(t, state, dt, u, F_old, r)
                 fresh = True
+            elif it % 3 == 0 and self.jacobian_kind == "analytic":
+                self.J = self.assembler.assemble(new, self.ev, dt, self.theta)
+                self.n_jac += 1
         self.J = None
         raise StepFailed(f"Newton did not converge at t = {t:.6g} s, dt = {dt:.3g} s", best)
