@@ -1,0 +1,1 @@
+"""The finger model: params/finger.yaml -> scene spec (landmark-based attachments)."""

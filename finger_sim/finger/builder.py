@@ -1,0 +1,163 @@
+"""The finger model builder: params/finger.yaml (structures by landmark name) -> scene spec.
+
+Bodies, joints, contacts, ligaments, ORL, FDP and the palmar-plate force of MODEL.md
+sections 1-4 are generated from the bone meshes, their landmark files and
+meshes/assembly.yaml. Every attachment is a landmark name (plus an optional offset in
+mm, body frame); nothing is a bare coordinate. The result is an ordinary scene dict
+that `spec.validate_scene` checks and `compile.compile_scene` compiles.
+"""
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from ..spec import SpecError, read_yaml
+
+SIDES = ("ulnar", "radial")
+JOINT_BONES = {"pip": ("pp", "mp", "vp_pip"), "dip": ("mp", "dp", "vp_dip")}
+# element -> (landmark on the proximal bone, landmark on the distal bone or plate)
+LIGAMENT_SITES = {
+    "pcl_dorsal": ("pcl_origin_dorsal_{s}", "pcl_insertion_dorsal_{s}"),
+    "pcl_central": ("pcl_origin_central_{s}", "pcl_insertion_central_{s}"),
+    "pcl_palmar": ("pcl_origin_palmar_{s}", "pcl_insertion_palmar_{s}"),
+    "acl_dorsal": ("acl_origin_{s}", "acl_insertion_{s}"),
+    "check_rein": ("cr_{j}_{s}", "cr_attach_{s}"),     # proximal bone diaphysis -> plate
+}
+
+
+class Landmarks:
+    """Landmark points of every body (mm, body frame), loaded from <mesh dir>/*_landmarks.yaml."""
+
+    def __init__(self, mesh_dir: Path, assembly: dict):
+        self.points = {}
+        for body, entry in assembly["bodies"].items():
+            d = yaml.safe_load((mesh_dir / entry["landmarks"]).read_text())
+            self.points[body] = {k: [float(x) for x in v] for k, v in d["landmarks"].items()}
+
+    def get(self, body: str, name: str, where: str, offset=None):
+        try:
+            p = list(self.points[body][name])
+        except KeyError:
+            known = sorted(self.points.get(body, {}))
+            raise SpecError([f"{where}: body {body!r} has no landmark {name!r}; known: {known}"])
+        if offset is not None:
+            p = [a + float(b) for a, b in zip(p, offset)]
+        return p
+
+
+def _world(assembly, body, p):
+    """Point in a body frame -> PP (world) frame at the assembled pose (frames are parallel)."""
+    pos = assembly["bodies"][body]["position"]
+    return [a + b for a, b in zip(pos, p)]
+
+
+def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
+    """Scene dict (YAML units) from a finger parameter mapping."""
+    mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
+    assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
+    lm = Landmarks(mesh_dir, assembly)
+    dens = finger.get("density", {})
+    scene: dict = {"name": finger.get("name", "finger"), "integrator": dict(finger.get("integrator", {})),
+                   "limits": dict(finger.get("limits", {})), "gravity": finger.get("gravity", [0, 0, 0])}
+    bodies = {}
+    for body, entry in assembly["bodies"].items():
+        b = {"mesh": {"file": str(mesh_dir / entry["mesh"]), "units": "mm"},
+             "position": entry["position"], "quaternion": entry["quaternion"]}
+        if body == "pp":
+            b["fixed"] = True
+        else:
+            b["density"] = dens.get("plate" if body.startswith("vp") else "bone", 1.9)
+        bodies[body] = b
+    # the FDP slider: a small block on PP whose axial position is the FDP excursion
+    slider_at = lm.get("pp", "fdp_slider", f"{source}: fdp")
+    bodies["fdp_slider"] = {"mesh": {"primitive": "box", "extents": [2.0, 1.0, 1.0]},
+                            "density": dens.get("slider", 1.0), "position": _world(assembly, "pp", slider_at)}
+    scene["bodies"] = bodies
+    joints = {}
+    for plate, h in assembly["hinges"].items():
+        anchor = _world(assembly, h["parent"], lm.get(h["parent"], h["point_in_parent"], f"{source}: hinges"))
+        joints[f"{plate}_hinge"] = {"type": "revolute", "parent": h["parent"], "child": plate,
+                                    "anchor": anchor, "axis": h["axis"]}
+    joints["fdp_slide"] = {"type": "prismatic", "parent": "pp", "child": "fdp_slider",
+                           "anchor": bodies["fdp_slider"]["position"], "axis": [-1.0, 0.0, 0.0]}
+    for name, jt in (finger.get("welds") or {}).items():
+        if name not in JOINT_BONES:
+            raise SpecError([f"{source}: welds.{name}: unknown joint; expected pip or dip"])
+        prox, dist, _ = JOINT_BONES[name]
+        joints[f"{name}_weld"] = {"type": "weld", "parent": prox, "child": dist,
+                                  "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0],
+                                  "angle": float(jt.get("angle", 0.0))}
+    scene["joints"] = joints
+    c = finger.get("contact", {})
+    pairs = [("mp", "pp", "pip"), ("dp", "mp", "dip"), ("vp_pip", "pp", "vp_pip"), ("vp_dip", "mp", "vp_dip")]
+    scene["contacts"] = [{"name": n, "bodies": [a, b], **c} for a, b, n in pairs]
+    elements = {}
+    ligs = finger.get("ligaments", {})
+    for j, (prox, dist, plate) in JOINT_BONES.items():
+        for el, sides in (ligs.get(j) or {}).items():
+            if el not in LIGAMENT_SITES:
+                raise SpecError([f"{source}: ligaments.{j}.{el}: unknown element; expected one of "
+                                 f"{sorted(LIGAMENT_SITES)}"])
+            for s in SIDES:
+                par = (sides or {}).get(s)
+                if par is None:
+                    continue
+                where = f"{source}: ligaments.{j}.{el}.{s}"
+                o_name, i_name = (x.format(s=s, j=j) for x in LIGAMENT_SITES[el])
+                b_in = plate if el == "check_rein" else dist
+                pts = [{"body": prox, "point": lm.get(prox, o_name, where)},
+                       {"body": b_in, "point": lm.get(b_in, i_name, where)}]
+                elements[f"{j}_{el}_{s}"] = _element(par, pts, where)
+    orl = finger.get("orl") or {}
+    for s in SIDES:
+        if orl.get(s) is None:
+            continue
+        where = f"{source}: orl.{s}"
+        pts = [{"body": "dp", "point": lm.get("dp", f"terminal_tendon_{s}", where)}]
+        pts += [{"body": "mp", "point": lm.get("mp", f"orl_path_{k}_{s}", where)} for k in range(2, 10)]
+        pts.append({"body": "pp", "point": lm.get("pp", f"orl_{s}", where)})
+        elements[f"orl_{s}"] = _element(orl[s], pts, where)
+    fdp = finger.get("fdp")
+    if fdp is not None:
+        where = f"{source}: fdp"
+        route = ([("dp", "fdp_insertion")] + [("vp_dip", f"a5_pulley_{k}") for k in (1, 2)] +
+                 [("mp", f"a4_pulley_{k}") for k in (1, 2, 3, 4)] +
+                 [("vp_pip", f"a3_pulley_{k}") for k in (1, 2)] + [("pp", "a2_pulley")])
+        pts = [{"body": b, "point": lm.get(b, n, where)} for b, n in route]
+        pts.append({"body": "fdp_slider", "point": [0.0, 0.0, 0.0]})
+        elements["fdp"] = _element(fdp, pts, where)
+    scene["elements"] = elements
+    loads = []
+    pf = float(finger.get("plate_force", 0.1))
+    for plate in ("vp_pip", "vp_dip"):
+        if pf > 0:
+            p = lm.get(plate, "normal_point", f"{source}: plate_force")
+            d = lm.get(plate, "normal_dir", f"{source}: plate_force")
+            # presses the plate onto the condyles: along its dorsal normal, 2 x 0.1 N (both sides)
+            loads.append({"type": "point_force", "body": plate, "point": p, "direction": d,
+                          "frame": "body", "value": 2 * pf})
+    drive = finger.get("drive")
+    if drive is not None:
+        loads.append({"type": "joint_displacement" if "ramp" in drive or "table" in drive else "joint_force",
+                      "joint": "fdp_slide", **drive})
+    scene["loads"] = loads
+    return scene
+
+
+def _element(par: dict, pts: list, where: str) -> dict:
+    if not isinstance(par, dict):
+        raise SpecError([f"{where}: expected a mapping with k and eps_star"])
+    e = {"type": par.get("type", "ligament"), "points": pts, "stiffness": par.get("k"),
+         "eps_star": par.get("eps_star"), "enabled": par.get("enabled", True), "scale": par.get("scale", 1.0)}
+    if "rest_length" in par:
+        e["rest_length"] = par["rest_length"]
+    if "damping" in par:
+        e["damping"] = par["damping"]
+    return e
+
+
+def load_finger(path: str | Path) -> dict:
+    """Read params/finger.yaml (+ nothing else) and return the scene dict."""
+    data, _ = read_yaml(path)
+    return build_scene(data, str(path), Path(path).parent)

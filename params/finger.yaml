@@ -1,0 +1,31 @@
+# The default finger model (left third digit): MODEL.md sections 1-4.
+# Units: mm, N, s, g/cm^3, degrees. K in N (= E_inf * width * thickness), eps_star as a
+# fraction (the reference table's 36.0 % is 0.360). Rest lengths default to the length at
+# the assembled extended pose until `estimate-ligaments` (MODEL.md sec. 3) writes them.
+name: finger
+meshes: ../meshes
+density:
+  bone: 1.9      # g/cm^3, whole-bone density of phalanges (cortical ~1.9-2.0; cf. Dempster 1955)
+  plate: 1.1     # g/cm^3, fibrocartilage
+  slider: 1.0
+contact: {stiffness: 1000, exponent: 1, damping: 1, normal: p1p2}
+integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02}
+limits: {max_penetration: 1.0}
+plate_force: 0.1         # N per side: the ACL palmar segment replaced by a force on the plate
+ligaments:
+  pip:
+    pcl_dorsal:  {ulnar: {k: 306, eps_star: 0.360}, radial: {k: 290, eps_star: 0.310}}
+    pcl_central: {ulnar: {k: 300, eps_star: 0.0484}, radial: {k: 281, eps_star: 0.0324}}
+    pcl_palmar:  {ulnar: {k: 294, eps_star: 0.0322}, radial: {k: 271, eps_star: 0.0372}}
+    acl_dorsal:  {ulnar: {k: 89, eps_star: 0.165}, radial: {k: 92, eps_star: 0.102}}
+    check_rein:  {ulnar: {k: 73, eps_star: 0.374}, radial: {k: 73, eps_star: 0.259}}
+  dip:
+    pcl_dorsal:  {ulnar: {k: 117, eps_star: 0.271}, radial: {k: 114, eps_star: 0.235}}
+    pcl_central: {ulnar: {k: 114, eps_star: 0.0196}, radial: {k: 111, eps_star: 0.0145}}
+    pcl_palmar:  {ulnar: {k: 102, eps_star: 0.0206}, radial: {k: 102, eps_star: 0.0252}}
+    acl_dorsal:  {ulnar: {k: 25, eps_star: 0.0742}, radial: {k: 27, eps_star: 0.0673}}
+    check_rein:  {ulnar: {k: 40, eps_star: 0.156}, radial: {k: 40, eps_star: 0.115}}
+orl: {ulnar: {k: 1500, eps_star: 0.0726}, radial: {k: 1500, eps_star: 0.0578}}
+fdp: {k: 5000, eps_star: 0.01}
+# flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
+drive: {ramp: {rate: 10.0, end: 20.0}}
