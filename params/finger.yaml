@@ -28,4 +28,5 @@ ligaments:
 orl: {ulnar: {k: 1500, eps_star: 0.0726}, radial: {k: 1500, eps_star: 0.0578}}
 fdp: {k: 5000, eps_star: 0.01}
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
-drive: {ramp: {rate: 10.0, end: 20.0}}
+drive: {ramp: {rate: 10.0, end: 20.0, start_time: 0.1}}
+load_ramp_s: 0.05       # s over which the plate forces are applied at the start

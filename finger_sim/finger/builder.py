@@ -135,8 +135,10 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
             p = lm.get(plate, "normal_point", f"{source}: plate_force")
             d = lm.get(plate, "normal_dir", f"{source}: plate_force")
             # presses the plate onto the condyles: along its dorsal normal, 2 x 0.1 N (both sides)
+            # ramped in over `load_ramp_s`: the light plates would otherwise be thrown at the heads
+            ramp = float(finger.get("load_ramp_s", 0.05))
             loads.append({"type": "point_force", "body": plate, "point": p, "direction": d,
-                          "frame": "body", "value": 2 * pf})
+                          "frame": "body", "table": [[0.0, 0.0], [ramp, 2 * pf]]})
     drive = finger.get("drive")
     if drive is not None:
         loads.append({"type": "joint_displacement" if "ramp" in drive or "table" in drive else "joint_force",
