@@ -32,12 +32,18 @@ def main():
     print(f"ball {A.n_faces} triangles, socket {B.n_faces} triangles")
     out = np.zeros((MAX_PIECES, PIECE_COLS))
     diag = np.zeros(8, np.int64)
+    aa, bb = A.arrays(), B.arrays()
+    cand = np.zeros((1 << 18, 2), np.int64)
     for overlap in (0.0, 0.01, 0.05):
         z = -(5.3 - 5.0) - overlap          # ball centre below the cavity centre
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
-        us = median_us(lambda: overlap_pieces(A.arrays(), B.arrays(), np.eye(3), t, 48, out, diag))
-        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation, V = {out[0, 0]:.5f} mm^3, "
-              f"x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, leaf pairs {diag[1]}, local tris {diag[6]}")
+        for margin in (0.0, 0.05):          # candidate cache off / on (re-used while the pose holds)
+            cf = np.zeros(16)
+            cf[14] = margin
+            us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, cand, cf))
+            print(f"overlap {overlap:.2f} mm, cache margin {margin:.2f} mm: {us:9.1f} us per evaluation, "
+                  f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
+                  f"leaf pairs {diag[1]}, local tris {diag[6]}")
     ma = fcl.BVHModel()
     ma.beginModel(len(ball.vertices), len(ball.faces))
     ma.addSubModel(ball.vertices, ball.faces)

@@ -138,7 +138,7 @@ class Simulation:
             self.steps += 1
             self._F = (self.ev.f.copy(), self.ev.tau.copy())
             self.check()
-            if iters <= 4 and h == dt:
+            if iters <= 6 and h == dt:
                 dt = min(dt * 1.5, cfg["dt_max"])
         self._dt = dt
 

@@ -15,7 +15,7 @@ landmarks:
   acl_insertion_ulnar: [2.6, -2.8991, -4.5065]
   vp_dip_hinge: [1.1518, -3.4424, 0.0]
   fdp_insertion: [4.6, -3.6895, 0.0]
-  terminal_tendon_radial: [1.0, 3.3981, 2.0]
-  terminal_tendon_ulnar: [1.0, 3.3138, -2.0]
+  terminal_tendon_radial: [1.0, 3.3948, 2.0]
+  terminal_tendon_ulnar: [1.0, 3.3084, -2.0]
   tuft_tip: [21.0, 0.0, 0.0]
-measures: {volume_mm3: 461.6589, length_x: 20.1253, triangles: 7522}
+measures: {volume_mm3: 461.5681, length_x: 20.1253, triangles: 7952}

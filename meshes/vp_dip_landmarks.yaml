@@ -5,13 +5,13 @@ units: mm
 mesh: vp_dip.stl
 landmarks:
   hinge: [0.0, 0.0, 0.0]
-  a5_pulley_1: [-0.9575, -2.1234, 0.0]
-  a5_pulley_2: [-4.3456, -1.1188, 0.0]
+  a5_pulley_1: [-0.9571, -2.1349, 0.0]
+  a5_pulley_2: [-4.3536, -1.1303, 0.0]
   cr_attach_radial: [-4.6581, 0.8634, 2.4]
-  acl_palmar_radial: [-2.2998, 0.2884, 3.4]
+  acl_palmar_radial: [-2.3021, 0.2819, 3.4]
   cr_attach_ulnar: [-4.6581, 0.8628, -2.4]
-  acl_palmar_ulnar: [-2.2998, 0.2884, -3.4]
-  normal_point: [-1.9103, -0.8594, 0.0]
+  acl_palmar_ulnar: [-2.3021, 0.2819, -3.4]
+  normal_point: [-1.9128, -0.8732, 0.0]
   normal_dir: [0.1736, 0.9848, 0.0]
   joint_axis_center: [-1.1518, 3.4424, 0.0]
-measures: {volume_mm3: 50.2434, length_x: 4.7954, triangles: 696}
+measures: {volume_mm3: 50.5238, length_x: 4.7988, triangles: 660}

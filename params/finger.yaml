@@ -8,7 +8,9 @@ density:
   bone: 1.9      # g/cm^3, whole-bone density of phalanges (cortical ~1.9-2.0; cf. Dempster 1955)
   plate: 1.1     # g/cm^3, fibrocartilage
   slider: 1.0
-contact: {stiffness: 1000, exponent: 1, damping: 1, normal: p1p2}
+# normal: smooth -- the P1->P2 direction on faceted, thin curved overlaps jitters sideways
+# (benchmarks/resolution.py); interpolated vertex normals give its smooth-surface limit.
+contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02}
 limits: {max_penetration: 1.0}
 plate_force: 0.1         # N per side: the ACL palmar segment replaced by a force on the plate

@@ -42,8 +42,11 @@ hand: left
 digit: 3
 
 # Segments per full circle (condyles, shaft cross-sections, tubercle spheres). Sets the
-# triangle count: PP/MP/DP about 9.3k/8.5k/7.5k triangles at 48, 2.4-2.9k at 24,
-# 12-15k at 64 (plates 0.3-1k). [CHOICE]
+# triangle count: PP/MP/DP about 9.7k/9.1k/8.0k triangles at 48, 2.8-3.5k at 24,
+# 12.8-15.7k at 64, 26-32k at 96 (plates 0.3-2k). Chosen by the convergence study
+# benchmarks/resolution.py: at the compressed seat (tests/test_seat.py, clearance +
+# 0.05 mm) the overlap volume and net force of the PIP and DIP pairs change by at most
+# 1.4 % from 48 to 96 (3.2x the triangles) and 1.3 % to 128; 32 gives 2.2 %. [CHOICE]
 resolution: 48
 
 # Joint thickness of the reference model (MODEL.md sec. 7). This is the external
@@ -56,6 +59,26 @@ joint_thickness: {pip: 15.8, dip: 11.3}
 # by this much and subtracted. "Not a perfect fit", small compared with the 0.1 mm
 # penetration the contact allows. [BRIEF][CHOICE]
 clearance: {pip: 0.15, dip: 0.12}
+
+# Extra clearance at the crest of the median ridge of the MP / DP base (the ridge that
+# fills the intercondylar groove). With the facets an exact offset of the condyles, the
+# crest sits only about 0.07 (PIP) / 0.03 mm (DIP) farther from the groove bottom than the
+# facets from the condyles, so a compressive load of a few hundredths of a mm bridges the
+# two condyle contacts across the groove into one overlap piece whose centroid lies in
+# the groove (MODEL.md sec. 2: one force per condyle). The carving tool gets a thin barrel
+# about the flexion axis at the notch bottom, reaching `depth` beyond the dilated notch
+# with a round coronal profile (`coronal_radius`): the crest becomes a shallow rounded
+# channel about 0.3 mm wide, the flanks of the ridge (which resist sideways sliding) and
+# the facets keep the clearance above. Checked by tests/test_seat.py. [CHOICE]
+groove_relief:
+  pip: {depth: 0.15, coronal_radius: 0.5}
+  dip: {depth: 0.12, coronal_radius: 0.4}
+# Longest mesh edge (mm) of the MP / DP base allowed to cross the notch plane: longer
+# ones (e.g. on the planar lip-end face, from one facet to the other) are bisected. The
+# contact kernel joins overlap regions through edges whose two ends are both inside the
+# other bone, so one long edge between the facets would merge the two condyle pieces.
+# [CHOICE]
+groove_edge_max: 0.25
 
 # Cross-section stations of each shaft loft: [x, y_centre, width, dorsal_half_height,
 # palmar_half_height, palmar_exponent]. Sections are superellipses: elliptic dorsally,

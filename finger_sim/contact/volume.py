@@ -234,6 +234,12 @@ def _record(cr_key, cr_s, cr_exit, k, mesh, pi, qi, nv, s, leaving):
 
 
 @njit(cache=True)
+def _has_key(sorted_keys, key):
+    i = np.searchsorted(sorted_keys, key)
+    return i < sorted_keys.shape[0] and sorted_keys[i] == key
+
+
+@njit(cache=True)
 def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB):
     """Inside/outside of edge ends from the first and last crossing along each edge.
 
@@ -591,8 +597,10 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cache_tri, cache_
         status = STATUS_OVERFLOW
     _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB, nvA, nvB)
     # --- 2. inside regions
-    diag[4] = _flood_inside(stateA, vvaA, vviA, max(64, nvA // 3))
-    diag[5] = _flood_inside(stateB, vvaB, vviB, max(64, nvB // 3))
+    # guard against a flood that escapes (penetration deeper than the local model):
+    # at most half of a mesh can lie inside the other one in a thin overlap
+    diag[4] = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2))
+    diag[5] = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2))
     if diag[4] < 0 or diag[5] < 0:
         return 0, STATUS_DEEP
     # --- 3. pieces. Items: crossing triangle pairs, then inside vertices of A, then of B.
@@ -620,17 +628,20 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cache_tri, cache_
         a1k = order[k]
         if key2[a0k] == key2[a1k] and cr_key[a0k] == cr_key[a1k] and cr_other[a0k] == cr_other[a1k]:
             _union(parent, cr_pair[a0k], cr_pair[a1k])
+    # inside neighbours join, unless their edge crosses the other surface (it leaves and
+    # re-enters: the two ends belong to separate pieces, e.g. across an intercondylar ridge)
+    crossed = np.sort(cr_key[:ncr])
     for v in range(nvA):
         if idxA[v] >= 0:
             for k in range(vvaA[v], vvaA[v + 1]):
                 wv = vviA[k]
-                if idxA[wv] >= 0:
+                if idxA[wv] >= 0 and wv > v and not _has_key(crossed, (0 * nvA + v) * nvA + wv):
                     _union(parent, idxA[v], idxA[wv])
     for v in range(nvB):
         if idxB[v] >= 0:
             for k in range(vvaB[v], vvaB[v + 1]):
                 wv = vviB[k]
-                if idxB[wv] >= 0:
+                if idxB[wv] >= 0 and wv > v and not _has_key(crossed, -((v * nvB + wv) + 1)):
                     _union(parent, idxB[v], idxB[wv])
     for k in range(npair):
         for e in range(3):

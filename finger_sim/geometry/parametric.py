@@ -29,12 +29,18 @@ Construction (manifold3d CSG, deterministic)
   coronal radius Rc, flat lateral face); the convex hull of each barrel with a half of
   the neck section gives the condyle + neck; the two condyles leave an intercondylar
   groove of depth Rc - sqrt(Rc^2 - zc^2); a sphere subtracted from each lateral face
-  makes the lateral concavity (collateral ligament origin);
+  makes the lateral concavity (collateral ligament origin). The barrel polygons are
+  sampled uniformly in angle, with a facet (not an edge) facing distally;
 * bases (MP, DP): a base block (loft end + palmar lip + tubercles) MINUS the proximal
-  head dilated by the joint clearance (barrels with Rs + c, Rc + c, exact offsets of the
-  articular surfaces): the concave facets then match the condyles with a uniform
-  clearance c and the median ridge fills the groove; the lip is trimmed at an angle
-  about the flexion axis where the palmar plate begins;
+  head dilated by the joint clearance (the barrel polyhedra with every facet moved out
+  by c: exact offsets of the articular facets at every resolution): the concave facets
+  then match the condyles with a uniform clearance c and the median ridge fills the
+  groove; the crest of the ridge is relieved (``groove_relief``: a thin barrel about
+  the axis at the notch bottom added to the carving tool), so that it stays clearly
+  farther from the groove bottom than the facets from the condyles and a compressed
+  joint touches in one overlap piece per condyle; mesh edges of the base that cross
+  the notch plane are bisected to <= ``groove_edge_max`` (no edge joins the two facets);
+  the lip is trimmed at an angle about the flexion axis where the palmar plate begins;
 * flexion recesses: the distal base (and copies scaled about the axis by (1 + c/Rs)^+-1) is swept
   about the flexion axis over the documented flexion range and subtracted from the
   proximal bone: a subcondylar (palmar neck) recess, so that the bones can flex about
@@ -140,6 +146,46 @@ def _barrels(hp: dict, grow: float, n: int) -> mf.Manifold:
     return parts[0] + parts[1]
 
 
+def _notch_profile(hp: dict, grow: float):
+    """Radius about the flexion axis of the union of the two condyle barrels dilated by
+    grow, sampled over -zc <= z <= zc (the intercondylar notch and its flanks)."""
+    cen = _condyle_centres(hp)
+    Rc, zc, hw = hp["coronal_radius"], hp["condyle_z"], hp["half_width"]
+    z = np.linspace(-zc, zc, 4001)
+    rho = np.full_like(z, -np.inf)
+    for side, s in SIDES:
+        h = z - cen[side][2]
+        lo, hi = ((-zc, hw - zc) if s > 0 else (-(hw - zc), zc))
+        ok = (h >= lo - grow) & (h <= hi + grow)
+        r = hp[f"condyle_radius_{side}"] - Rc + np.sqrt(np.maximum((Rc + grow) ** 2 - h ** 2, 0.0))
+        rho = np.where(ok, np.maximum(rho, r), rho)
+    return z, rho
+
+
+def _groove_relief(hp: dict, grow: float, relief: dict, n: int) -> mf.Manifold:
+    """Relief of the median-ridge crest (head frame), added to the carving tool of the
+    distal base: a thin barrel about the flexion axis, centred on the bottom of the
+    intercondylar notch of the head dilated by grow, reaching relief["depth"] beyond it
+    with a round coronal profile of radius relief["coronal_radius"]. The crest of the
+    ridge becomes a shallow rounded channel (clearance to the groove bottom = notch
+    clearance + depth), while the flanks of the ridge and the facets keep the uniform
+    clearance grow. A body of revolution about the axis (flexion is unaffected), its
+    polygon vertices at the same angles as the barrels'; its profile is sampled finely
+    so that the channel carries vertices between the two flanks (mesh edges never span
+    the channel from one facet to the other)."""
+    depth = float(relief.get("depth", 0.0)) if relief else 0.0
+    if depth <= 0.0:
+        return mf.Manifold()
+    rc = float(relief["coronal_radius"])
+    z, rho = _notch_profile(hp, grow)
+    i = int(np.argmin(rho))
+    z0, r_rel = float(z[i]), float(rho[i]) + depth
+    h = min(0.8 * rc, hp["condyle_z"])
+    n_prof = max(9, int(np.ceil(2 * h / 0.04)) | 1)
+    A = _head_axis(hp)
+    return pr.hull(pr.barrel_points((A[0], A[1], z0), r_rel, rc, -h, h, n, n_prof))
+
+
 def _concavities(hp: dict, n: int) -> mf.Manifold:
     A = _head_axis(hp)
     R, d = hp["concavity_radius"], hp["concavity_depth"]
@@ -212,7 +258,9 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
     pp_solid = pp_solid - _concavities(hpip, n)
     Rg = pp["glenoid_radius"]
     pp_solid = pp_solid - pr.sphere((-Rg, 0.0, 0.0), Rg, n)
-    pip_tool_c = _head_solid(hpip, neck_pp, cl_pip, n)           # PP frame
+    relief = P.get("groove_relief", {})
+    pip_tool_c = _head_solid(hpip, neck_pp, cl_pip, n) \
+        + _groove_relief(hpip, cl_pip, relief.get("pip"), n)          # PP frame
 
     # --- MP (MP frame): base carved by the PP head dilated by the PIP clearance
     hdip = dict(mp["head"])
@@ -229,7 +277,8 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
     mp_solid = mp_solid - pr.wedge_prism((0.0, 0.0), vpp["proximal_angle"] - 15.0,
                                          mp["lip_end_angle"], 14.0, 14.0, n)
     mp_solid = mp_solid - _concavities(hdip, n)
-    dip_tool_c = _head_solid(hdip, neck_mp, cl_dip, n)           # MP frame
+    dip_tool_c = _head_solid(hdip, neck_mp, cl_dip, n) \
+        + _groove_relief(hdip, cl_dip, relief.get("dip"), n)          # MP frame
 
     # --- DP (DP frame)
     dp_st = [list(r) for r in dp["stations"]]
@@ -309,6 +358,25 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
     vp_pip_solid = vp_pip_solid.translate(tuple(float(v) for v in -H_pip_pp))
     vp_dip_solid = vp_dip_solid.translate(tuple(float(v) for v in -H_dip_mp))
 
+    # distal bases: no mesh edge may span the median ridge from one facet to the other
+    # (e.g. across the planar lip-end face): a contact kernel that joins the overlap of
+    # adjacent inside vertices would merge the two condyle pieces through such an edge.
+    # Edges near the base that cross the notch plane are bisected down to groove_edge_max.
+    def ridge_edges(hp, cl, zone):
+        zs, rho = _notch_profile(hp, cl)
+        z0 = float(zs[np.argmin(rho)])
+        r_max = max(hp["condyle_radius_radial"], hp["condyle_radius_ulnar"]) + cl + 1.0
+
+        def select(p, q):
+            m = 0.5 * (p + q)
+            a, b = p[:, 2] - z0, q[:, 2] - z0
+            crosses = ((a < -1e-4) & (b > 1e-4)) | ((a > 1e-4) & (b < -1e-4))
+            return crosses & (np.hypot(m[:, 0], m[:, 1]) < r_max) & (m[:, 0] < zone)
+        return select
+
+    split_spec = {"mp": ridge_edges(hpip, cl_pip, P_rec["pip"]["base_zone"]),
+                  "dp": ridge_edges(hdip, cl_dip, P_rec["dip"]["base_zone"])}
+
     G = Geometry()
     for name, solid in (("pp", pp_solid), ("mp", mp_solid), ("dp", dp_solid),
                         ("vp_pip", vp_pip_solid), ("vp_dip", vp_dip_solid)):
@@ -318,6 +386,8 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
             raise RuntimeError(f"{name} is not a single connected solid")
         # collapse CSG slivers (edges << 1e-3 mm) so that float32 STL round trips stay manifold
         tm = pr.manifold_to_trimesh(solid.simplify(1e-3))
+        if name in split_spec:
+            tm = pr.split_edges(tm, split_spec[name], P.get("groove_edge_max", 0.25))
         if not (tm.is_watertight and tm.is_winding_consistent and tm.volume > 0):
             raise RuntimeError(f"{name}: generated mesh is not a closed, outward-oriented solid")
         G.meshes[name] = tm

@@ -56,6 +56,61 @@ def canonical_trimesh(v: np.ndarray, f: np.ndarray) -> trimesh.Trimesh:
     return trimesh.Trimesh(v, f, process=False, validate=False)
 
 
+def split_edges(tm: trimesh.Trimesh, select, max_len: float, max_pass: int = 40) -> trimesh.Trimesh:
+    """Conforming longest-edge bisection: every edge for which select(p, q) (arrays of
+    end points, (k, 3) each, returns a bool mask) holds and that is longer than max_len
+    is split at its midpoint, together with both triangles that share it, until none is
+    left. The surface is unchanged (midpoints lie on the edges); the mesh stays closed
+    and consistently wound. Deterministic."""
+    V = np.asarray(tm.vertices, dtype=np.float64)
+    F = np.asarray(tm.faces, dtype=np.int64)
+    for _ in range(max_pass):
+        E = np.concatenate([F[:, [0, 1]], F[:, [1, 2]], F[:, [2, 0]]])      # (3nf, 2), face-major per slot
+        fid = np.tile(np.arange(len(F)), 3)
+        slot = np.repeat(np.arange(3), len(F))
+        p, q = V[E[:, 0]], V[E[:, 1]]
+        ln = np.linalg.norm(q - p, axis=1)
+        cand = (ln > max_len) & select(p, q)
+        if not cand.any():
+            break
+        key = np.minimum(E[:, 0], E[:, 1]) * len(V) + np.maximum(E[:, 0], E[:, 1])
+        # greedy: longest candidate edges first, at most one split edge per triangle per pass
+        idx = np.where(cand)[0]
+        idx = idx[np.lexsort((key[idx], -ln[idx]))]
+        taken = np.zeros(len(F), bool)
+        face_edge = np.full(len(F), -1, np.int64)
+        edge_faces = {}
+        for i in idx:
+            edge_faces.setdefault(int(key[i]), []).append(i)
+        chosen = []
+        seen = set()
+        for i in idx:
+            k = int(key[i])
+            if k in seen:
+                continue
+            seen.add(k)
+            halves = edge_faces[k]
+            if len(halves) != 2 or any(taken[fid[h]] for h in halves):
+                continue
+            for h in halves:
+                taken[fid[h]] = True
+                face_edge[fid[h]] = slot[h]
+            chosen.append(i)
+        if not chosen:
+            break
+        nv0 = len(V)
+        mid_index = {int(key[i]): nv0 + j for j, i in enumerate(chosen)}
+        V = np.concatenate([V, 0.5 * (V[E[chosen, 0]] + V[E[chosen, 1]])])
+        out = [F[face_edge < 0]]
+        for f in np.where(face_edge >= 0)[0]:
+            sl = face_edge[f]
+            a, b, c = F[f, sl], F[f, (sl + 1) % 3], F[f, (sl + 2) % 3]
+            m = mid_index[int(min(a, b)) * nv0 + int(max(a, b))]
+            out.append(np.array([[a, m, c], [m, b, c]], np.int64))
+        F = np.concatenate(out)
+    return canonical_trimesh(V, F)
+
+
 def write_binary_stl(mesh: trimesh.Trimesh, path: Path, name: str) -> None:
     """Binary STL with a fixed header (no time stamps): byte-identical for equal meshes."""
     tris = np.asarray(mesh.vertices, dtype=np.float64)[np.asarray(mesh.faces)]
@@ -173,11 +228,37 @@ def barrel_points(center, Rs: float, Rc: float, h_lo: float, h_hi: float, n_circ
                   n_prof: int, grow: float = 0.0) -> np.ndarray:
     """Points of a condyle: a solid of revolution about the z axis through `center`,
     sagittal radius Rs, coronal (profile) radius Rc (torus-like barrel), spanning
-    h in [h_lo, h_hi] along z. `grow` dilates the surface (minor radius Rc + grow,
-    end faces moved out by grow)."""
-    h = np.linspace(h_lo - grow, h_hi + grow, n_prof)
-    r = Rs - Rc + np.sqrt(np.maximum((Rc + grow) ** 2 - h ** 2, 1e-12))
-    t = 2.0 * np.pi * np.arange(n_circ) / n_circ
+    h in [h_lo, h_hi] along z, with flat end faces. The profile is sampled at n_prof
+    angles of the coronal circle (uniform in angle), the circumference at n_circ angles
+    centred on +x (a facet, not an edge, faces distally).
+
+    `grow` dilates the polyhedron exactly: every facet (the planar trapezoids of the
+    ring grid and the two end faces) moves out along its normal by grow (mitred
+    offset; the rings keep their angles), so a dilated barrel is the same polyhedron
+    with all facets parallel at the distance grow, at every resolution."""
+    a_lo = np.arcsin(np.clip(h_lo / Rc, -1.0, 1.0))
+    a_hi = np.arcsin(np.clip(h_hi / Rc, -1.0, 1.0))
+    phi = np.linspace(a_lo, a_hi, n_prof)
+    r = Rs - Rc + Rc * np.cos(phi)
+    h = Rc * np.sin(phi)
+    if grow != 0.0:
+        cb = np.cos(np.pi / n_circ)
+        # facet normals in the (radial at the facet centre, z) plane: end faces, then the
+        # trapezoids between consecutive rings (their chord midpoints are at r cos(pi/n))
+        du, dz = np.diff(r) * cb, np.diff(h)
+        ln = np.hypot(du, dz)
+        nu, nz = dz / ln, -du / ln
+        nu = np.concatenate([[0.0], nu, [0.0]])
+        nz = np.concatenate([[-1.0], nz, [1.0]])
+        # ring i touches facets i (below) and i + 1 (above): a * nu * cb + b * nz = grow
+        a = np.empty(n_prof)
+        b = np.empty(n_prof)
+        for i in range(n_prof):
+            M = np.array([[nu[i] * cb, nz[i]], [nu[i + 1] * cb, nz[i + 1]]])
+            a[i], b[i] = np.linalg.solve(M, [grow, grow])
+        r = r + a
+        h = h + b
+    t = 2.0 * np.pi * (np.arange(n_circ) + 0.5) / n_circ
     ct, st = np.cos(t), np.sin(t)
     P = np.stack([np.outer(r, ct).ravel(), np.outer(r, st).ravel(), np.repeat(h, n_circ)], 1)
     return P + np.asarray(center, dtype=float)
