@@ -42,7 +42,9 @@ def load_mesh(m: dict, where: str) -> trimesh.Trimesh:
     if "file" in m:
         from .geometry.scan import load_bone_mesh
         try:
-            return load_bone_mesh(m["file"], units=m.get("units", "mm"))
+            T = m.get("transform")
+            return load_bone_mesh(m["file"], units=m.get("units", "mm"),
+                                  transform=None if T is None else np.asarray(T, float))
         except ValueError as e:
             raise SpecError([f"{where}.mesh.file: {e}"])
     return primitive_mesh(m)

@@ -19,7 +19,11 @@ def _fmt(v) -> str:
 
 
 class Recorder:
-    """Writes one CSV row per output sample. Extra columns come from `extra(sim)`."""
+    """Writes one CSV row per output sample. Extra columns come from `extra(sim)`.
+
+    Each row is flushed to the operating system as soon as it is made, so a run that is
+    killed (even with SIGKILL) leaves a CSV whose complete rows are all there; `close()`
+    also fsyncs. Values are written with repr() so identical runs give identical bytes."""
 
     def __init__(self, model, path: str | Path, extra=None):
         self.m = model
@@ -65,26 +69,51 @@ class Recorder:
 
     def sample(self, sim):
         extra = self.extra(sim) if self.extra else {}
+        vals = [_fmt(v) for v in self.row(sim) + list(extra.values())]
         if self.columns is None:
             self.columns = self.header(extra.keys())
             self._w.writerow(self.columns)
-        self._w.writerow([_fmt(v) for v in self.row(sim) + list(extra.values())])
-        self._fh.flush()
+        self._w.writerow(vals)
+        self._fh.flush()        # a killed run keeps every complete row
         self.rows += 1
 
     def close(self):
         if not self._fh.closed:
-            self._fh.flush()
-            os.fsync(self._fh.fileno())
-            self._fh.close()
+            try:
+                self._fh.flush()
+                os.fsync(self._fh.fileno())
+            finally:
+                self._fh.close()
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
 
 
 def read_csv(path) -> dict:
-    """Read a time-series CSV into {column: np.ndarray}."""
+    """Read a time-series CSV into {column: np.ndarray}.
+
+    Safe on the file of a run that was killed while writing: only complete rows count
+    (a last line without its newline, or with the wrong number of fields, is dropped)."""
     with open(path, newline="") as fh:
-        r = csv.reader(fh)
-        head = next(r)
-        rows = [row for row in r if len(row) == len(head)]
+        text = fh.read()
+    if not text.endswith("\n"):
+        text = text[:text.rfind("\n") + 1]      # an unfinished last line
+    lines = text.splitlines()
+    if not lines:
+        raise ValueError(f"{path}: no complete header line (empty or unfinished CSV)")
+    r = csv.reader(lines)
+    head = next(r)
+    rows = []
+    for row in r:
+        if len(row) != len(head):
+            continue
+        try:
+            rows.append([float(x) for x in row])
+        except ValueError:
+            continue
     data = np.array(rows, dtype=float) if rows else np.zeros((0, len(head)))
     return {h: data[:, i] for i, h in enumerate(head)}
 
@@ -105,8 +134,29 @@ def versions() -> dict:
             "scipy": scipy.__version__, "numba": numba.__version__, "trimesh": trimesh.__version__}
 
 
+def _json_default(o):
+    if isinstance(o, np.ndarray):
+        return o.tolist()
+    if isinstance(o, (np.integer,)):
+        return int(o)
+    if isinstance(o, (np.floating,)):
+        return float(o)
+    if isinstance(o, Path):
+        return str(o)
+    return str(o)
+
+
 def write_json_atomic(path, data: dict):
+    """Write JSON so that readers see either the old or the new file, never a torn one
+    (temporary file in the same folder, fsync, rename)."""
     path = Path(path)
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2, default=float))
-    os.replace(tmp, path)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "w") as fh:
+            fh.write(json.dumps(data, indent=2, default=_json_default))
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()

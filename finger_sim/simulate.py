@@ -87,6 +87,10 @@ class Simulation:
             if sp > lim["max_speed"]:
                 raise SimulationDiverged(f"t = {self.t:.6g} s: body {names[b]!r} speed {sp:.3g} mm/s "
                                          f"exceeds {lim['max_speed']} mm/s", self.t, names[b])
+        for b in m.free_bodies:
+            if not (np.all(np.isfinite(self.ev.f[b])) and np.all(np.isfinite(self.ev.tau[b]))):
+                raise SimulationDiverged(f"t = {self.t:.6g} s: load on body {names[b]!r} is not finite",
+                                         self.t, names[b])
         for p, name in enumerate(m.pair_names):
             d = self.ev.pair_depth[p]
             if d > lim["max_penetration"]:
@@ -109,7 +113,8 @@ class Simulation:
             try:
                 new, iters = self.integ.step(self.t, self.state, h, self._F)
             except StepFailed as exc:
-                if h <= cfg["dt_force"] and exc.best is not None and np.all(np.isfinite(exc.best[0][0])):
+                if (h <= cfg["dt_force"] and exc.best is not None and np.isfinite(exc.best[1])
+                        and all(np.all(np.isfinite(a)) for a in exc.best[0])):
                     # a force discontinuity (a contact piece appearing, a closest point
                     # switching facet) has no implicit solution: step across it with the
                     # best iterate, re-evaluated so the reported loads match the state
@@ -122,9 +127,13 @@ class Simulation:
                     if dt < cfg["dt_min"]:
                         worst = int(np.argmax(self.ev.pair_depth)) if len(self.m.pair_names) else -1
                         pair = self.m.pair_names[worst] if worst >= 0 else None
+                        bad = [self.m.body_names[b] for b in self.m.free_bodies
+                               if not (np.all(np.isfinite(self.ev.f[b])) and np.all(np.isfinite(self.ev.tau[b])))]
+                        body = bad[0] if bad else None
+                        what = f"non-finite load on body {body!r}" if bad else f"deepest contact pair: {pair}"
                         raise SimulationDiverged(
                             f"t = {self.t:.6g} s: step size collapsed below {cfg['dt_min']:.3g} s ({exc}); "
-                            f"deepest contact pair: {pair}", self.t, None, pair)
+                            f"{what}", self.t, body, pair)
                     continue
             grow = np.max(self.ev.pair_depth - self._depth, initial=0.0)
             if grow > cfg["max_depth_step"] and h > cfg["dt_min"]:
@@ -149,7 +158,7 @@ class Simulation:
         wall = time.perf_counter()
         if recorder is not None:
             recorder.sample(self)
-        n = int(round(t_end / odt))
+        n = int(math.ceil(t_end / odt - 1e-9))
         for i in range(1, n + 1):
             self.advance_to(min(i * odt, t_end))
             if recorder is not None:
