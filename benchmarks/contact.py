@@ -37,13 +37,10 @@ def main():
     for overlap in (0.0, 0.01, 0.05):
         z = -(5.3 - 5.0) - overlap          # ball centre below the cavity centre
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
-        for margin in (0.0, 0.05):          # candidate cache off / on (re-used while the pose holds)
-            cf = np.zeros(16)
-            cf[14] = margin
-            us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, cand, cf))
-            print(f"overlap {overlap:.2f} mm, cache margin {margin:.2f} mm: {us:9.1f} us per evaluation, "
-                  f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
-                  f"leaf pairs {diag[1]}, local tris {diag[6]}")
+        us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, cand))
+        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation, "
+              f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
+              f"leaf pairs {diag[1]}, local tris {diag[6]}")
     ma = fcl.BVHModel()
     ma.beginModel(len(ball.vertices), len(ball.faces))
     ma.addSubModel(ball.vertices, ball.faces)

@@ -3,7 +3,7 @@
 name: socket
 # position_tol: Newton stops once its update moves the ball < 2e-5 mm (0.02 N at K = 1000 N/mm):
 # the faceted contact force is only piecewise smooth below that scale.
-integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.5, output_dt: 0.01, position_tol: 2.0e-5}
+integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.02, output_dt: 0.001, position_tol: 2.0e-5}
 bodies:
   socket:
     mesh: {primitive: socket, radius: 8, inner_radius: 5.3, subdivisions: 4}

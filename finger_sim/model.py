@@ -69,7 +69,6 @@ class Model:
     pair_vt: np.ndarray         # (npair,) mm/s friction regularisation velocity
     pair_grid: np.ndarray       # (npair,) int64 column grid per piece side
     pair_normal: np.ndarray     # (npair,) int64 0 = P1->P2 direction, 1 = smooth (vertex normals)
-    pair_margin: np.ndarray     # (npair,) mm candidate-cache margin (0 = no cache)
 
     # point forces
     pf_body: np.ndarray         # (npf,) int64

@@ -113,7 +113,7 @@ def closest_point_triangle(p, a, b, c):
 
 
 @njit(cache=True)
-def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T, margin):
+def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
     """Separating-axis test of box A (A frame) and box B (B frame, placed by R, t).
 
     Ericson, Real-Time Collision Detection 4.4.1: 15 candidate axes.
@@ -134,11 +134,11 @@ def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T, 
     for i in range(3):
         T[i] = d0 * oaA[ia, i, 0] + d1 * oaA[ia, i, 1] + d2 * oaA[ia, i, 2]
     for i in range(3):
-        if abs(T[i]) > (ohA[ia, i] + margin) + ohB[ib, 0] * Ab[i, 0] + ohB[ib, 1] * Ab[i, 1] + ohB[ib, 2] * Ab[i, 2]:
+        if abs(T[i]) > ohA[ia, i] + ohB[ib, 0] * Ab[i, 0] + ohB[ib, 1] * Ab[i, 1] + ohB[ib, 2] * Ab[i, 2]:
             return False
     for j in range(3):
         if abs(T[0] * Rm[0, j] + T[1] * Rm[1, j] + T[2] * Rm[2, j]) > \
-                (ohA[ia, 0] + margin) * Ab[0, j] + (ohA[ia, 1] + margin) * Ab[1, j] + (ohA[ia, 2] + margin) * Ab[2, j] + ohB[ib, j]:
+                ohA[ia, 0] * Ab[0, j] + ohA[ia, 1] * Ab[1, j] + ohA[ia, 2] * Ab[2, j] + ohB[ib, j]:
             return False
     for i in range(3):
         i1 = (i + 1) % 3
@@ -146,7 +146,7 @@ def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T, 
         for j in range(3):
             j1 = (j + 1) % 3
             j2 = (j + 2) % 3
-            ra = (ohA[ia, i1] + margin) * Ab[i2, j] + (ohA[ia, i2] + margin) * Ab[i1, j]
+            ra = ohA[ia, i1] * Ab[i2, j] + ohA[ia, i2] * Ab[i1, j]
             rb = ohB[ib, j1] * Ab[i, j2] + ohB[ib, j2] * Ab[i, j1]
             if abs(T[i2] * Rm[i1, j] - T[i1] * Rm[i2, j]) > ra + rb:
                 return False
@@ -357,11 +357,12 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 
 @njit(cache=True)
-def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cache_tri, cache_f):
+def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cand):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
-    overwritten. diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
+    overwritten; cand (ncand_max, 2) int64 is scratch for candidate triangle pairs.
+    diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
     triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
     Returns (number of pieces, status).
     """
@@ -389,8 +390,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cache_tri, cache_
     cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     ncr = 0
-    # --- 1a. candidate triangle pairs: from the cache while the relative pose has moved
-    # less than the margin since it was built, else from a simultaneous OBB-tree descent
+    # --- 1a. candidate triangle pairs (AABBs overlap) from a simultaneous OBB-tree descent
     s_cb = np.empty(3)
     s_ub = np.empty((3, 3))
     s_Rm = np.empty((3, 3))
@@ -398,102 +398,76 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cache_tri, cache_
     s_T = np.empty(3)
     nvisit = 0
     nleaf = 0
-    margin = cache_f[14]
-    use_cache = False
-    if cache_f[0] > 0.0:
-        dR = 0.0
-        for i in range(3):
-            for j in range(3):
-                dR += (R[i, j] - cache_f[2 + 3 * i + j]) ** 2
-        dt2 = 0.0
-        for i in range(3):
-            dt2 += (t[i] - cache_f[11 + i]) ** 2
-        use_cache = math.sqrt(dR) * cache_f[15] + math.sqrt(dt2) < margin
-    if use_cache:
-        ncand = int(cache_f[1])
-    else:
-        ncand = 0
-        cache_f[0] = 0.0
-        overflow_c = False
-        stack = np.empty((4096, 2), np.int64)
-        stack[0, 0] = 0
-        stack[0, 1] = 0
-        ns = 1
-        while ns > 0:
-            ns -= 1
-            ia = stack[ns, 0]
-            ib = stack[ns, 1]
-            nvisit += 1
-            if not _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t,
-                                s_cb, s_ub, s_Rm, s_Ab, s_T, margin):
-                continue
-            leafA = cA[ia] > 0
-            leafB = cB[ib] > 0
-            if leafA and leafB:
-                nleaf += 1
-                for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf vertices into A's frame
-                    for e in range(3):
-                        _vb_fill(vb, vb_stamp, vBb, R, t, fB[oB[kb], e])
-                for ka in range(sA[ia], sA[ia] + cA[ia]):
-                    ta = oA[ka]
-                    i0 = fA[ta, 0]
-                    i1 = fA[ta, 1]
-                    i2 = fA[ta, 2]
-                    amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
-                        vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
-                        vA[i2, 0], vA[i2, 1], vA[i2, 2])
-                    for kb in range(sB[ib], sB[ib] + cB[ib]):
-                        tb = oB[kb]
-                        j0 = fB[tb, 0]
-                        j1 = fB[tb, 1]
-                        j2 = fB[tb, 2]
-                        bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
-                            vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
-                            vb[j2, 0], vb[j2, 1], vb[j2, 2])
-                        if (amn0 > bmx0 + margin or bmn0 > amx0 + margin or amn1 > bmx1 + margin or
-                                bmn1 > amx1 + margin or amn2 > bmx2 + margin or bmn2 > amx2 + margin):
-                            continue
-                        if ncand < cache_tri.shape[0]:
-                            cache_tri[ncand, 0] = ta
-                            cache_tri[ncand, 1] = tb
-                            ncand += 1
-                        else:
-                            overflow_c = True
-                continue
-            if ns + 2 > stack.shape[0]:
-                status = STATUS_OVERFLOW
-                continue
-            # split the node with the larger box (a leaf cannot be split)
-            ea = ohA[ia, 0]
-            eb = ohB[ib, 0]
-            if leafB or (not leafA and ea >= eb):
-                stack[ns, 0] = lA[ia]
-                stack[ns, 1] = ib
-                stack[ns + 1, 0] = rA[ia]
-                stack[ns + 1, 1] = ib
-            else:
-                stack[ns, 0] = ia
-                stack[ns, 1] = lB[ib]
-                stack[ns + 1, 0] = ia
-                stack[ns + 1, 1] = rB[ib]
-            ns += 2
-        if overflow_c:
+    ncand = 0
+    overflow_c = False
+    stack = np.empty((4096, 2), np.int64)
+    stack[0, 0] = 0
+    stack[0, 1] = 0
+    ns = 1
+    while ns > 0:
+        ns -= 1
+        ia = stack[ns, 0]
+        ib = stack[ns, 1]
+        nvisit += 1
+        if not _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t,
+                            s_cb, s_ub, s_Rm, s_Ab, s_T):
+            continue
+        leafA = cA[ia] > 0
+        leafB = cB[ib] > 0
+        if leafA and leafB:
+            nleaf += 1
+            for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf vertices into A's frame
+                for e in range(3):
+                    _vb_fill(vb, vb_stamp, vBb, R, t, fB[oB[kb], e])
+            for ka in range(sA[ia], sA[ia] + cA[ia]):
+                ta = oA[ka]
+                i0 = fA[ta, 0]
+                i1 = fA[ta, 1]
+                i2 = fA[ta, 2]
+                amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
+                    vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+                    vA[i2, 0], vA[i2, 1], vA[i2, 2])
+                for kb in range(sB[ib], sB[ib] + cB[ib]):
+                    tb = oB[kb]
+                    j0 = fB[tb, 0]
+                    j1 = fB[tb, 1]
+                    j2 = fB[tb, 2]
+                    bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
+                        vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
+                        vb[j2, 0], vb[j2, 1], vb[j2, 2])
+                    if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
+                            amn2 > bmx2 or bmn2 > amx2):
+                        continue
+                    if ncand < cand.shape[0]:
+                        cand[ncand, 0] = ta
+                        cand[ncand, 1] = tb
+                        ncand += 1
+                    else:
+                        overflow_c = True
+            continue
+        if ns + 2 > stack.shape[0]:
             status = STATUS_OVERFLOW
-        elif margin > 0.0:
-            rb = 0.0
-            for k in range(nvB):
-                rb = max(rb, vBb[k, 0] ** 2 + vBb[k, 1] ** 2 + vBb[k, 2] ** 2)
-            cache_f[0] = 1.0
-            cache_f[1] = ncand
-            for i in range(3):
-                for j in range(3):
-                    cache_f[2 + 3 * i + j] = R[i, j]
-                cache_f[11 + i] = t[i]
-            cache_f[15] = math.sqrt(rb)
+            continue
+        # split the node with the larger box (a leaf cannot be split)
+        ea = ohA[ia, 0]
+        eb = ohB[ib, 0]
+        if leafB or (not leafA and ea >= eb):
+            stack[ns, 0] = lA[ia]
+            stack[ns, 1] = ib
+            stack[ns + 1, 0] = rA[ia]
+            stack[ns + 1, 1] = ib
+        else:
+            stack[ns, 0] = ia
+            stack[ns, 1] = lB[ib]
+            stack[ns + 1, 0] = ia
+            stack[ns + 1, 1] = rB[ib]
+        ns += 2
+    if overflow_c:
+        status = STATUS_OVERFLOW
     # --- 1b. exact tests of the candidates: edge crossings
     for kc in range(ncand):
-        ta = cache_tri[kc, 0]
-        tb = cache_tri[kc, 1]
+        ta = cand[kc, 0]
+        tb = cand[kc, 1]
         i0 = fA[ta, 0]
         i1 = fA[ta, 1]
         i2 = fA[ta, 2]
