@@ -173,7 +173,8 @@ class Integrator:
                 # slow convergence with an old Jacobian: refresh once
                 self.J = self.jacobian(t, state, dt, u, F_old, r)
                 fresh = True
-            elif it % 3 == 0 and self.jacobian_kind == "analytic":
+            elif self.jacobian_kind == "analytic":
+                # cheap to rebuild: follow contacts that open or close between iterates
                 self.J = self.assembler.assemble(new, self.ev, dt, self.theta)
                 self.n_jac += 1
         self.J = None

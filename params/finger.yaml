@@ -8,6 +8,7 @@ density:
   bone: 1.9      # g/cm^3, whole-bone density of phalanges (cortical ~1.9-2.0; cf. Dempster 1955)
   plate: 1.1     # g/cm^3, fibrocartilage
   slider: 1.0
+mass_scale: 100         # quasi-static mass scaling (see finger_sim/finger/builder.py)
 # normal: smooth -- the P1->P2 direction on faceted, thin curved overlaps jitters sideways
 # (benchmarks/resolution.py); interpolated vertex normals give its smooth-surface limit.
 contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}

@@ -58,6 +58,9 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
     lm = Landmarks(mesh_dir, assembly)
     dens = finger.get("density", {})
+    # quasi-static mass scaling: inertia forces stay negligible at flexion rates, and heavier
+    # bodies let the implicit steps grow (results must not change when the ramp is halved)
+    mscale = float(finger.get("mass_scale", 1.0))
     scene: dict = {"name": finger.get("name", "finger"), "integrator": dict(finger.get("integrator", {})),
                    "limits": dict(finger.get("limits", {})), "gravity": finger.get("gravity", [0, 0, 0])}
     bodies = {}
@@ -67,12 +70,13 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
         if body == "pp":
             b["fixed"] = True
         else:
-            b["density"] = dens.get("plate" if body.startswith("vp") else "bone", 1.9)
+            b["density"] = mscale * dens.get("plate" if body.startswith("vp") else "bone", 1.9)
         bodies[body] = b
     # the FDP slider: a small block on PP whose axial position is the FDP excursion
     slider_at = lm.get("pp", "fdp_slider", f"{source}: fdp")
     bodies["fdp_slider"] = {"mesh": {"primitive": "box", "extents": [2.0, 1.0, 1.0]},
-                            "density": dens.get("slider", 1.0), "position": _world(assembly, "pp", slider_at)}
+                            "density": mscale * dens.get("slider", 1.0),
+                            "position": _world(assembly, "pp", slider_at)}
     scene["bodies"] = bodies
     joints = {}
     for plate, h in assembly["hinges"].items():
