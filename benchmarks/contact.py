@@ -33,11 +33,10 @@ def main():
     out = np.zeros((MAX_PIECES, PIECE_COLS))
     diag = np.zeros(8, np.int64)
     aa, bb = A.arrays(), B.arrays()
-    cand = np.zeros((1 << 18, 2), np.int64)
     for overlap in (0.0, 0.01, 0.05):
         z = -(5.3 - 5.0) - overlap          # ball centre below the cavity centre
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
-        us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, cand))
+        us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0))
         print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation, "
               f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
               f"leaf pairs {diag[1]}, local tris {diag[6]}")

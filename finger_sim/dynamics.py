@@ -10,7 +10,6 @@ import numpy as np
 from numba import njit
 
 from .contact.law import pair_contact
-from .contact import CANDIDATES
 from .contact.volume import MAX_PIECES, PIECE_COLS
 from .forces.body_force import gravity_forces, point_forces
 from .forces.path import path_forces
@@ -48,7 +47,6 @@ class Evaluation:
         self.pair_npieces = np.zeros(npr, np.int64)
         self.pair_status = np.zeros(npr, np.int64)
         self.pair_pieces = np.zeros((npr, MAX_PIECES, PIECE_COLS + 2))  # world pieces + F + x_dot
-        self.candidates = np.zeros((CANDIDATES, 2), np.int64)  # contact scratch: triangle pairs
         self.drive_value = np.zeros(nj)           # target mm or force N per joint
         self.pf_mag = np.zeros(len(model.pf_body))  # N per point force
 
@@ -90,8 +88,7 @@ def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None):
         i1, i2 = m.pair_b1[p], m.pair_b2[p]
         res = pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
                            m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
-                           m.pair_grid[p], m.pair_normal[p], x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p],
-                           ev.candidates)
+                           m.pair_grid[p], m.pair_normal[p], x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p])
         (ev.pair_npieces[p], ev.pair_status[p], ev.pair_force[p], ev.pair_depth[p],
          ev.pair_volume[p], ev.pair_energy[p]) = res
     return ev

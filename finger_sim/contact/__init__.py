@@ -9,7 +9,6 @@ from .geometry import ContactMesh
 from .volume import MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, STATUS_OK, overlap_pieces
 
 DEFAULT_GRID = 48  # columns per side of a piece's footprint grid (accuracy study in tests)
-CANDIDATES = 1 << 18  # capacity for candidate triangle pairs of one contact evaluation
 
 
 @dataclass
@@ -55,8 +54,7 @@ def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRI
     t = np.ascontiguousarray(Ra.T @ (tb - ta))
     out = np.zeros((MAX_PIECES, PIECE_COLS))
     mode = NORMAL_SMOOTH if normal == "smooth" else NORMAL_P1P2
-    n, status = overlap_pieces(a.arrays(), b.arrays(), R, t, grid_n, out, np.zeros(8, np.int64), mode,
-                               np.zeros((CANDIDATES, 2), np.int64))
+    n, status = overlap_pieces(a.arrays(), b.arrays(), R, t, grid_n, out, np.zeros(8, np.int64), mode)
     if status != STATUS_OK:
         import warnings
         warnings.warn(f"contact between {a.name} and {b.name}: status {status} (incomplete result)")

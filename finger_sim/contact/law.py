@@ -25,10 +25,9 @@ def _cross(a, b):
 
 
 @njit(cache=True)
-def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, x, rot, v, w, f, tau, pieces_out,
-                 cand):
+def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, x, rot, v, w, f, tau, pieces_out):
     """Add the contact loads of one pair into f, tau. pieces_out (MAX_PIECES, PIECE_COLS + 2)
-    receives each piece in world coordinates plus its force and x_dot; cand is scratch.
+    receives each piece in world coordinates plus its force and x_dot.
     Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
     """
     R1 = rot[i1]
@@ -36,8 +35,7 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, x, rot, v, 
     Rr = R1.T @ R2
     tr = R1.T @ (x[i2] - x[i1])
     raw = np.zeros((MAX_PIECES, PIECE_COLS))
-    npc, status = overlap_pieces(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode,
-                                 cand)
+    npc, status = overlap_pieces(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode)
     ftot = 0.0
     depth = 0.0
     vol = 0.0

@@ -357,12 +357,11 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 
 @njit(cache=True)
-def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cand):
+def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
-    overwritten; cand (ncand_max, 2) int64 is scratch for candidate triangle pairs.
-    diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
+    overwritten. diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
     triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
     Returns (number of pieces, status).
     """
@@ -390,7 +389,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cand):
     cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     ncr = 0
-    # --- 1a. candidate triangle pairs (AABBs overlap) from a simultaneous OBB-tree descent
+    # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     s_cb = np.empty(3)
     s_ub = np.empty((3, 3))
     s_Rm = np.empty((3, 3))
@@ -398,8 +397,6 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cand):
     s_T = np.empty(3)
     nvisit = 0
     nleaf = 0
-    ncand = 0
-    overflow_c = False
     stack = np.empty((4096, 2), np.int64)
     stack[0, 0] = 0
     stack[0, 1] = 0
@@ -438,12 +435,80 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cand):
                     if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
                             amn2 > bmx2 or bmn2 > amx2):
                         continue
-                    if ncand < cand.shape[0]:
-                        cand[ncand, 0] = ta
-                        cand[ncand, 1] = tb
-                        ncand += 1
-                    else:
-                        overflow_c = True
+                    a0 = vA[i0]
+                    a1 = vA[i1]
+                    a2 = vA[i2]
+                    b0 = vb[j0]
+                    b1 = vb[j1]
+                    b2 = vb[j2]
+                    nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
+                    nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
+                    nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
+                    # plane rejection (Moller 1997): a triangle wholly on one side of the
+                    # other's plane cannot cross it
+                    na0 = nA[ta, 0]
+                    na1 = nA[ta, 1]
+                    na2 = nA[ta, 2]
+                    da0 = (b0[0] - a0[0]) * na0 + (b0[1] - a0[1]) * na1 + (b0[2] - a0[2]) * na2
+                    da1 = (b1[0] - a0[0]) * na0 + (b1[1] - a0[1]) * na1 + (b1[2] - a0[2]) * na2
+                    da2 = (b2[0] - a0[0]) * na0 + (b2[1] - a0[1]) * na1 + (b2[2] - a0[2]) * na2
+                    if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
+                        continue
+                    db0 = (a0[0] - b0[0]) * nb0 + (a0[1] - b0[1]) * nb1 + (a0[2] - b0[2]) * nb2
+                    db1 = (a1[0] - b0[0]) * nb0 + (a1[1] - b0[1]) * nb1 + (a1[2] - b0[2]) * nb2
+                    db2 = (a2[0] - b0[0]) * nb0 + (a2[1] - b0[1]) * nb1 + (a2[2] - b0[2]) * nb2
+                    if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
+                        continue
+                    crossed = False
+                    # edges of A's triangle through B's triangle
+                    for e in range(3):
+                        pi = fA[ta, e]
+                        qi = fA[ta, (e + 1) % 3]
+                        p = vA[pi]
+                        q = vA[qi]
+                        hit, s, x0, x1, x2 = _seg_tri(p, q, b0, b1, b2)
+                        if hit:
+                            crossed = True
+                            d = (q[0] - p[0]) * nb0 + (q[1] - p[1]) * nb1 + (q[2] - p[2]) * nb2
+                            if ncr < cap:
+                                _record(cr_key, cr_s, cr_exit, ncr, 0, pi, qi, nvA, s, d > 0.0)
+                                cr_pair[ncr] = npair
+                                cr_other[ncr] = tb
+                                ncr += 1
+                            if nx < cap:
+                                xpt[nx, 0] = x0
+                                xpt[nx, 1] = x1
+                                xpt[nx, 2] = x2
+                                xpt_pair[nx] = npair
+                                nx += 1
+                    # edges of B's triangle through A's triangle
+                    for e in range(3):
+                        pi = fB[tb, e]
+                        qi = fB[tb, (e + 1) % 3]
+                        p = _vb(vb, vb_stamp, vBb, R, t, pi)
+                        q = _vb(vb, vb_stamp, vBb, R, t, qi)
+                        hit, s, x0, x1, x2 = _seg_tri(p, q, a0, a1, a2)
+                        if hit:
+                            crossed = True
+                            d = (q[0] - p[0]) * nA[ta, 0] + (q[1] - p[1]) * nA[ta, 1] + (q[2] - p[2]) * nA[ta, 2]
+                            if ncr < cap:
+                                _record(cr_key, cr_s, cr_exit, ncr, 1, pi, qi, nvB, s, d > 0.0)
+                                cr_pair[ncr] = npair
+                                cr_other[ncr] = ta
+                                ncr += 1
+                            if nx < cap:
+                                xpt[nx, 0] = x0
+                                xpt[nx, 1] = x1
+                                xpt[nx, 2] = x2
+                                xpt_pair[nx] = npair
+                                nx += 1
+                    if crossed:
+                        if npair < cap:
+                            pair_a[npair] = ta
+                            pair_b[npair] = tb
+                            npair += 1
+                        else:
+                            status = STATUS_OVERFLOW
             continue
         if ns + 2 > stack.shape[0]:
             status = STATUS_OVERFLOW
@@ -462,104 +527,6 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, cand):
             stack[ns + 1, 0] = ia
             stack[ns + 1, 1] = rB[ib]
         ns += 2
-    if overflow_c:
-        status = STATUS_OVERFLOW
-    # --- 1b. exact tests of the candidates: edge crossings
-    for kc in range(ncand):
-        ta = cand[kc, 0]
-        tb = cand[kc, 1]
-        i0 = fA[ta, 0]
-        i1 = fA[ta, 1]
-        i2 = fA[ta, 2]
-        j0 = fB[tb, 0]
-        j1 = fB[tb, 1]
-        j2 = fB[tb, 2]
-        _vb_fill(vb, vb_stamp, vBb, R, t, j0)
-        _vb_fill(vb, vb_stamp, vBb, R, t, j1)
-        _vb_fill(vb, vb_stamp, vBb, R, t, j2)
-        amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
-            vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
-            vA[i2, 0], vA[i2, 1], vA[i2, 2])
-        bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
-            vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
-            vb[j2, 0], vb[j2, 1], vb[j2, 2])
-        if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
-                amn2 > bmx2 or bmn2 > amx2):
-            continue
-        a0 = vA[i0]
-        a1 = vA[i1]
-        a2 = vA[i2]
-        b0 = vb[j0]
-        b1 = vb[j1]
-        b2 = vb[j2]
-        nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
-        nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
-        nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
-        # plane rejection (Moller 1997): a triangle wholly on one side of the
-        # other's plane cannot cross it
-        na0 = nA[ta, 0]
-        na1 = nA[ta, 1]
-        na2 = nA[ta, 2]
-        da0 = (b0[0] - a0[0]) * na0 + (b0[1] - a0[1]) * na1 + (b0[2] - a0[2]) * na2
-        da1 = (b1[0] - a0[0]) * na0 + (b1[1] - a0[1]) * na1 + (b1[2] - a0[2]) * na2
-        da2 = (b2[0] - a0[0]) * na0 + (b2[1] - a0[1]) * na1 + (b2[2] - a0[2]) * na2
-        if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
-            continue
-        db0 = (a0[0] - b0[0]) * nb0 + (a0[1] - b0[1]) * nb1 + (a0[2] - b0[2]) * nb2
-        db1 = (a1[0] - b0[0]) * nb0 + (a1[1] - b0[1]) * nb1 + (a1[2] - b0[2]) * nb2
-        db2 = (a2[0] - b0[0]) * nb0 + (a2[1] - b0[1]) * nb1 + (a2[2] - b0[2]) * nb2
-        if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
-            continue
-        crossed = False
-        # edges of A's triangle through B's triangle
-        for e in range(3):
-            pi = fA[ta, e]
-            qi = fA[ta, (e + 1) % 3]
-            p = vA[pi]
-            q = vA[qi]
-            hit, s, x0, x1, x2 = _seg_tri(p, q, b0, b1, b2)
-            if hit:
-                crossed = True
-                d = (q[0] - p[0]) * nb0 + (q[1] - p[1]) * nb1 + (q[2] - p[2]) * nb2
-                if ncr < cap:
-                    _record(cr_key, cr_s, cr_exit, ncr, 0, pi, qi, nvA, s, d > 0.0)
-                    cr_pair[ncr] = npair
-                    cr_other[ncr] = tb
-                    ncr += 1
-                if nx < cap:
-                    xpt[nx, 0] = x0
-                    xpt[nx, 1] = x1
-                    xpt[nx, 2] = x2
-                    xpt_pair[nx] = npair
-                    nx += 1
-        # edges of B's triangle through A's triangle
-        for e in range(3):
-            pi = fB[tb, e]
-            qi = fB[tb, (e + 1) % 3]
-            p = _vb(vb, vb_stamp, vBb, R, t, pi)
-            q = _vb(vb, vb_stamp, vBb, R, t, qi)
-            hit, s, x0, x1, x2 = _seg_tri(p, q, a0, a1, a2)
-            if hit:
-                crossed = True
-                d = (q[0] - p[0]) * nA[ta, 0] + (q[1] - p[1]) * nA[ta, 1] + (q[2] - p[2]) * nA[ta, 2]
-                if ncr < cap:
-                    _record(cr_key, cr_s, cr_exit, ncr, 1, pi, qi, nvB, s, d > 0.0)
-                    cr_pair[ncr] = npair
-                    cr_other[ncr] = ta
-                    ncr += 1
-                if nx < cap:
-                    xpt[nx, 0] = x0
-                    xpt[nx, 1] = x1
-                    xpt[nx, 2] = x2
-                    xpt_pair[nx] = npair
-                    nx += 1
-        if crossed:
-            if npair < cap:
-                pair_a[npair] = ta
-                pair_b[npair] = tb
-                npair += 1
-            else:
-                status = STATUS_OVERFLOW
 
     diag[0] = nvisit
     diag[1] = nleaf
