@@ -187,7 +187,7 @@ def compile_scene(spec: dict, meta: dict | None = None) -> Model:
             jdrv.append(0)
             jtab.append(-1)
     # --- contacts
-    p_names, pb1, pb2, pk, pe, pc, pmu, pvt, pg, pn = ([] for _ in range(10))
+    p_names, pb1, pb2, pk, pe, pc, pmu, pvt, pg, pn, pdm = ([] for _ in range(11))
     for ct in spec["contacts"]:
         p_names.append(ct["name"])
         pb1.append(bidx[ct["bodies"][0]])
@@ -199,6 +199,7 @@ def compile_scene(spec: dict, meta: dict | None = None) -> Model:
         pvt.append(ct["friction_velocity"])
         pg.append(ct["grid"])
         pn.append(1 if ct["normal"] == "smooth" else 0)
+        pdm.append(ct.get("damping_depth", 0.01))
     # --- point forces
     fb, fp, fd, ff, ft = ([] for _ in range(5))
     for ld in spec["loads"]:
@@ -236,7 +237,7 @@ def compile_scene(spec: dict, meta: dict | None = None) -> Model:
         pair_names=p_names, pair_b1=arr(pb1, (0,), np.int64), pair_b2=arr(pb2, (0,), np.int64),
         pair_k=arr(pk, (0,)), pair_e=arr(pe, (0,)), pair_c=arr(pc, (0,)), pair_mu=arr(pmu, (0,)),
         pair_vt=arr(pvt, (0,)), pair_grid=arr(pg, (0,), np.int64),
-        pair_normal=arr(pn, (0,), np.int64),
+        pair_normal=arr(pn, (0,), np.int64), pair_dmax=arr(pdm, (0,)),
         pf_body=arr(fb, (0,), np.int64), pf_point=arr(fp, (0, 3)), pf_dir=arr(fd, (0, 3)),
         pf_frame=arr(ff, (0,), np.int64), pf_table=arr(ft, (0,), np.int64),
         tables=tables, gravity=np.array(spec["gravity"], float), integrator=integ,

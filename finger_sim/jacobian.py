@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from .contact.law import damping_ramp
 from .forces.ligament import ligament_tension
 from .forces.spring import spring_tension
 from .quat import quat_to_mat
@@ -85,8 +86,9 @@ class JacobianAssembler:
                     continue
                 p1, p2, n, xd = row[4:7], row[7:10], row[10:13], row[13]
                 kn = K * e * xd ** (e - 1.0) if xd > 0 else (K if e == 1.0 else 0.0)
+                Cn = C * damping_ramp(xd, m.pair_dmax[p])
                 # body 1 is pushed along +n: relative motion of 1 w.r.t. 2 along -n closes it
-                add(self._row(j, p2 - x[j], i, p1 - x[i], n), kn, C)
+                add(self._row(j, p2 - x[j], i, p1 - x[i], n), kn, Cn)
         # path elements
         for e_ in range(len(m.elem_names)):
             T = ev.elem_tension[e_]

@@ -69,6 +69,7 @@ class Model:
     pair_vt: np.ndarray         # (npair,) mm/s friction regularisation velocity
     pair_grid: np.ndarray       # (npair,) int64 column grid per piece side
     pair_normal: np.ndarray     # (npair,) int64 0 = P1->P2 direction, 1 = smooth (vertex normals)
+    pair_dmax: np.ndarray       # (npair,) mm depth at which the damping reaches C (ADAMS STEP)
 
     # point forces
     pf_body: np.ndarray         # (npf,) int64

@@ -270,7 +270,7 @@ MESH_KEYS = {"primitive", "radius", "subdivisions", "extents", "height", "sectio
 JOINT_KEYS = {"type", "parent", "child", "anchor", "axis", "stiffness", "rotational_stiffness",
               "damping", "rotational_damping", "angle"}
 CONTACT_KEYS = {"bodies", "stiffness", "exponent", "damping", "friction", "grid", "name",
-                "friction_velocity", "normal"}
+                "friction_velocity", "normal", "damping_depth"}
 ELEMENT_KEYS = {"type", "points", "stiffness", "eps_star", "rest_length", "damping",
                 "tension_only", "enabled", "scale"}
 POINT_KEYS = {"body", "point"}
@@ -601,6 +601,7 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
             "friction_velocity": c.number(ct, "friction_velocity", p, default=0.1, positive=True),
             "grid": c.number(ct, "grid", p, default=48, positive=True, integer=True, max_value=4096) or 48,
             "normal": c.choice(ct, "normal", p, ("p1p2", "smooth"), default="p1p2"),
+            "damping_depth": c.number(ct, "damping_depth", p, default=0.01, min_value=0.0),
         })
     out["contacts"] = contacts
 

@@ -3,7 +3,9 @@
 For a piece with closest surface points P1 (body 1) and P2 (body 2), x = |P1 P2| and
 n = unit(P1 -> P2) (pushes body 1 out of body 2):
     x_dot = (v2(P2) - v1(P1)) . n      (> 0 while penetrating)
-    F     = max(0, K x^e + C x_dot)    N; K N/mm^e, C N s/mm; no adhesion
+    F     = max(0, K x^e + C step(x, d_max) x_dot)    N; K N/mm^e, C N s/mm; no adhesion
+with step the cubic ramp 0 -> 1 over 0 <= x <= d_max (default 0.01 mm), as ADAMS's IMPACT
+function does, so the force does not jump at first touch.
 applied +F n at P1 on body 1 and -F n at P2 on body 2. Optional regularised Coulomb
 friction (default off: cartilage is nearly frictionless):
     F_t = -mu F tanh(|v_t| / v_s) v_t/|v_t| on body 1 (opposite on body 2).
@@ -25,7 +27,19 @@ def _cross(a, b):
 
 
 @njit(cache=True)
-def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, x, rot, v, w, f, tau, pieces_out):
+def damping_ramp(x, dmax):
+    """ADAMS STEP(x, 0, 0, dmax, 1): cubic 0 -> 1; the damping grows in with depth so the
+    force does not jump to C x_dot at first touch."""
+    if dmax <= 0.0 or x >= dmax:
+        return 1.0
+    if x <= 0.0:
+        return 0.0
+    s = x / dmax
+    return s * s * (3.0 - 2.0 * s)
+
+
+@njit(cache=True)
+def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out):
     """Add the contact loads of one pair into f, tau. pieces_out (MAX_PIECES, PIECE_COLS + 2)
     receives each piece in world coordinates plus its force and x_dot.
     Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
@@ -52,7 +66,7 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, x, rot, v, 
         v2 = v[i2] + _cross(w[i2], r2)
         dv = v2 - v1
         xdot = dv @ n
-        F = K * xd ** e + C * xdot
+        F = K * xd ** e + C * damping_ramp(xd, dmax) * xdot
         if F < 0.0:
             F = 0.0
         Fv = F * n
