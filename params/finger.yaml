@@ -12,7 +12,9 @@ mass_scale: 100         # quasi-static mass scaling (see finger_sim/finger/build
 # normal: smooth -- the P1->P2 direction on faceted, thin curved overlaps jitters sideways
 # (benchmarks/resolution.py); interpolated vertex normals give its smooth-surface limit.
 contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
-integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02}
+# position_tol: Newton stops once its update moves every body < 1e-6 mm / rad (6x faster than
+# the velocity test alone, same trajectory to 0.1 deg over the first 0.05 s)
+integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 1.0e-6}
 limits: {max_penetration: 1.0}
 plate_force: 0.1         # N per side: the ACL palmar segment replaced by a force on the plate
 ligaments:
