@@ -276,7 +276,7 @@ ELEMENT_KEYS = {"type", "points", "stiffness", "eps_star", "rest_length", "dampi
 POINT_KEYS = {"body", "point"}
 LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "table", "ramp"}
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
-                   "max_newton", "max_depth_step", "dt_force", "position_tol"}
+                   "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -427,6 +427,7 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         "output_dt": c.number(integ, "output_dt", "integrator", default=1e-2, positive=True),
         "newton_tol": c.number(integ, "newton_tol", "integrator", default=1e-7, positive=True),
         "position_tol": c.number(integ, "position_tol", "integrator", default=0.0, min_value=0.0),
+        "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "fd"), default="analytic"),
         "dt_force": c.number(integ, "dt_force", "integrator", default=1e-6, positive=True),
         "max_depth_step": c.number(integ, "max_depth_step", "integrator", default=0.02, positive=True),
         "max_newton": c.number(integ, "max_newton", "integrator", default=10, positive=True,

@@ -169,3 +169,32 @@ def test_path_virtual_work_equals_tension_times_length_change():
     _, _, L1, _ = run(x1, rot1)
     work = sum(f[i] @ dxs[i] + tau[i] @ dth[i] for i in range(nb)) * h
     assert work == pytest.approx(-T * (L1 - L0), rel=1e-5)
+
+
+@pytest.mark.parametrize("kind", ["analytic", "fd"])
+def test_both_newton_jacobians_give_the_same_spring_motion(kind):
+    """The assembled Jacobian only changes how Newton converges, never the answer."""
+    scene = {
+        "integrator": {"dt": 1e-4, "dt_max": 1e-4, "theta": 1.0, "newton_tol": 1e-12, "jacobian": kind,
+                       "max_newton": 40},
+        "bodies": {"bob": {"mesh": {"primitive": "sphere", "radius": 1.0, "subdivisions": 2}, "mass": 1.0,
+                           "position": [11.0, 0.5, 0]}},
+        "elements": {"s": {"type": "spring", "stiffness": 1.0, "rest_length": 10.0, "damping": 0.001,
+                           "points": [{"body": "world", "point": [0, 0, 0]}, {"body": "bob", "point": [0, 0, 0]}]}},
+    }
+    sim = Simulation(model_of(scene))
+    sim.advance_to(2e-3)
+    # reference: the same implicit Euler steps solved by scipy's root finder on the 2-D problem
+    from scipy.optimize import fsolve
+    m, k, c, l0, dt = 1e-6, 1.0, 0.001, 10.0, 1e-4
+    x, v = np.array([11.0, 0.5]), np.zeros(2)
+    for _ in range(20):
+        def res(v1):
+            x1 = x + dt * v1
+            L = np.linalg.norm(x1)
+            u = x1 / L
+            F = -(k * (L - l0) + c * (u @ v1)) * u
+            return m * (v1 - v) / dt - F
+        v = fsolve(res, v, xtol=1e-10)
+        x = x + dt * v
+    assert np.allclose(sim.x[1, :2], x, atol=1e-7)
