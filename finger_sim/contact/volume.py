@@ -77,42 +77,6 @@ def _seg_tri(p, q, a, b, c):
 
 
 @njit(cache=True)
-def closest_point_triangle(p, a, b, c):
-    """Closest point to p on triangle abc (Ericson, Real-Time Collision Detection 5.1.5)."""
-    ab = b - a
-    ac = c - a
-    ap = p - a
-    d1 = ab @ ap
-    d2 = ac @ ap
-    if d1 <= 0.0 and d2 <= 0.0:
-        return a.copy()
-    bp = p - b
-    d3 = ab @ bp
-    d4 = ac @ bp
-    if d3 >= 0.0 and d4 <= d3:
-        return b.copy()
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        return a + (d1 / (d1 - d3)) * ab
-    cp = p - c
-    d5 = ab @ cp
-    d6 = ac @ cp
-    if d6 >= 0.0 and d5 <= d6:
-        return c.copy()
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        return a + (d2 / (d2 - d6)) * ac
-    va = d3 * d6 - d5 * d4
-    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return b + w * (c - b)
-    den = 1.0 / (va + vb + vc)
-    v = vb * den
-    w = vc * den
-    return a + ab * v + ac * w
-
-
-@njit(cache=True)
 def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
     """Separating-axis test of box A (A frame) and box B (B frame, placed by R, t).
 
@@ -210,14 +174,19 @@ def _union(parent, i, j):
             parent[ri] = rj
 
 
-@njit(cache=True)
-def _vb(vb_cache, vb_stamp, vertB, R, t, k):
-    """Vertex k of B in A's frame, transformed once per call."""
+@njit(cache=True, inline="always")
+def _vb_fill(vb_cache, vb_stamp, vertB, R, t, k):
     if vb_stamp[k] == 0:
         x, y, z = vertB[k, 0], vertB[k, 1], vertB[k, 2]
         for i in range(3):
             vb_cache[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
         vb_stamp[k] = 1
+
+
+@njit(cache=True)
+def _vb(vb_cache, vb_stamp, vertB, R, t, k):
+    """Vertex k of B in A's frame (a view), transformed once per call."""
+    _vb_fill(vb_cache, vb_stamp, vertB, R, t, k)
     return vb_cache[k]
 
 
@@ -273,15 +242,6 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB):
         st[lo] = 1 if cr_exit[kmin] == 1 else 2
         st[hi] = 2 if cr_exit[kmax] == 1 else 1
         i = j
-
-
-@njit(cache=True, inline="always")
-def _vb_fill(vb_cache, vb_stamp, vertB, R, t, k):
-    if vb_stamp[k] == 0:
-        x, y, z = vertB[k, 0], vertB[k, 1], vertB[k, 2]
-        for i in range(3):
-            vb_cache[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
-        vb_stamp[k] = 1
 
 
 @njit(cache=True)
