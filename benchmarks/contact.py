@@ -4,7 +4,6 @@ same run, of one python-fcl all-contacts collide() on the same pair.
 
     python benchmarks/contact.py
 """
-import time
 
 import fcl
 import numpy as np
@@ -13,16 +12,11 @@ import trimesh
 from finger_sim.compile import primitive_mesh
 from finger_sim.contact.geometry import ContactMesh
 from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, overlap_pieces
+from _timing import median_seconds
 
 
 def median_us(fn, n=50):
-    fn()
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1e6 * float(np.median(ts))
+    return 1e6 * median_seconds(fn, n)
 
 
 def main():

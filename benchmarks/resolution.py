@@ -34,6 +34,7 @@ import yaml
 
 from finger_sim.contact import penetration_pieces
 from finger_sim.geometry.parametric import DEFAULT_PARAMS, load_params, make_geometry
+from _timing import median_seconds
 
 K = 1000.0                     # N/mm, contact stiffness (exponent 1)
 PAIRS = (("PIP", "pp", "mp", "pip"), ("DIP", "mp", "dp", "dip"))
@@ -54,13 +55,7 @@ def net_force(pieces):
 
 
 def median_ms(fn, n=15):
-    fn()
-    ts = []
-    for _ in range(n):
-        t0 = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t0)
-    return 1e3 * float(np.median(ts))
+    return 1e3 * median_seconds(fn, n)
 
 
 def evaluate(folder: Path, clearance: dict, push: float, offset=(0.0, 0.0)):
