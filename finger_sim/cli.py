@@ -125,6 +125,15 @@ def _logged(progress, rec):
     return update
 
 
+def make_simulation(model):
+    """Simulation for the scene's integrator.solver: dynamic (default) or static."""
+    if model.integrator.get("solver") == "static":
+        from .quasistatic import QuasiStaticSimulation
+        return QuasiStaticSimulation(model)
+    from .simulate import Simulation
+    return Simulation(model)
+
+
 def cmd_run(args) -> int:
     from .compile import compile_scene
     from .io import Recorder, file_digest, versions, write_json_atomic
@@ -162,7 +171,7 @@ def cmd_run(args) -> int:
         progress, close = _progress_bar(args.quiet, t_end)
         if log.isEnabledFor(logging.DEBUG):
             progress = _logged(progress, rec)
-        sim = Simulation(model)
+        sim = make_simulation(model)
         sim.run(t_end, rec, progress=progress)
         if sim.t < t_end - 1e-12 * max(1.0, t_end):
             # Simulation.run makes round(t_end / output_dt) samples, so it can stop up to

@@ -16,6 +16,7 @@ exact equations); the finite-difference Jacobian remains available as a check.
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .contact.law import damping_ramp
 from .forces.ligament import ligament_tension
@@ -58,80 +59,204 @@ class JacobianAssembler:
             G[self.col[j] + 3:self.col[j] + 6] += e
         return G
 
-    def assemble(self, state, ev, dt, theta):
+    def assemble(self, state, ev, dt, theta, static=False, contacts=True):
+        """Step Jacobian dr/du (N s/mm, N mm s/rad per velocity unknown), or with
+        static=True the stiffness -dF/dd of the loads with respect to a displacement d
+        (translation mm, world rotation vector rad) at rest: sum k G^T G, no mass, no damping.
+        The sums run in one numba kernel (`_assemble`)."""
         m = self.m
         x, q, v, w = state
         J = np.zeros((self.ndof, self.ndof))
-        rot = {}
-        for b in range(m.nbody):
-            rot[b] = quat_to_mat(q[b])
-            c = self.col[b]
-            if c >= 0:
-                J[c:c + 3, c:c + 3] += m.body_mass[b] / dt * np.eye(3)
-                R = rot[b]
-                J[c + 3:c + 6, c + 3:c + 6] += R @ m.body_inertia[b] @ R.T / dt
-
-        def add(G, k, c):
-            s = theta * (theta * dt * k + c)
-            if s != 0.0 and np.any(G):
-                J[:, :] += s * np.outer(G, G)
-
-        # contact pieces
-        for p in range(len(m.pair_names)):
-            i, j = m.pair_b1[p], m.pair_b2[p]
-            K, e, C = m.pair_k[p], m.pair_e[p], m.pair_c[p]
-            for k in range(int(ev.pair_npieces[p])):
-                row = ev.pair_pieces[p, k]
-                if row[15] <= 0.0:
-                    continue
-                p1, p2, n, xd = row[4:7], row[7:10], row[10:13], row[13]
-                kn = K * e * xd ** (e - 1.0) if xd > 0 else (K if e == 1.0 else 0.0)
-                Cn = C * damping_ramp(xd, m.pair_dmax[p])
-                # body 1 is pushed along +n: relative motion of 1 w.r.t. 2 along -n closes it
-                add(self._row(j, p2 - x[j], i, p1 - x[i], n), kn, Cn)
-        # path elements
-        for e_ in range(len(m.elem_names)):
-            T = ev.elem_tension[e_]
-            a, nn = m.elem_adr[e_], m.elem_num[e_]
-            L, rate, l0 = ev.elem_len[e_], ev.elem_rate[e_], m.elem_l0[e_]
-            kk = m.elem_k[e_] * m.elem_scale[e_]
-            if m.elem_law[e_] == 1:
-                _, dT, _ = ligament_tension(L, rate, l0, kk, m.elem_eps_star[e_], 0.0)
-            else:
-                _, dT, _ = spring_tension(L, rate, l0, kk, 0.0, m.elem_tension_only[e_] == 1)
-            cdamp = m.elem_damping[e_] if T > 0 else 0.0
-            pts = [x[m.path_body[a + s]] + rot[m.path_body[a + s]] @ m.path_pos[a + s] for s in range(nn)]
-            Gtot = np.zeros(self.ndof)
-            for s in range(nn - 1):
-                bi, bj = m.path_body[a + s], m.path_body[a + s + 1]
-                d = pts[s + 1] - pts[s]
-                Ls = np.linalg.norm(d)
-                if Ls < 1e-12:
-                    continue
-                u = d / Ls
-                Gtot += self._row(bi, pts[s] - x[bi], bj, pts[s + 1] - x[bj], u)
-                if T > 0:
-                    for eperp in _perp_basis(u):
-                        add(self._row(bi, pts[s] - x[bi], bj, pts[s + 1] - x[bj], eperp), T / Ls, 0.0)
-            add(Gtot, dT, cdamp)
-        # penalty joints
-        for jn in range(len(m.joint_names)):
-            i, j = m.joint_b1[jn], m.joint_b2[jn]
-            R1 = rot[i]
-            p2 = x[j] + rot[j] @ m.joint_a2[jn]
-            n = R1 @ m.joint_axis1[jn]
-            k, c, kr, cr = m.joint_k[jn], m.joint_c[jn], m.joint_kr[jn], m.joint_cr[jn]
-            jt = m.joint_type[jn]
-            if jt == 1:
-                dirs = list(_perp_basis(n))
-                if m.joint_drive[jn] == 1:
-                    dirs.append(n)
-            else:
-                dirs = [np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), np.array([0, 0, 1.0])]
-            for d in dirs:
-                add(self._row(i, p2 - x[i], j, p2 - x[j], d), k, c)
-            rdirs = list(_perp_basis(n)) if jt == 0 else [np.array([1.0, 0, 0]), np.array([0, 1.0, 0]),
-                                                           np.array([0, 0, 1.0])]
-            for d in rdirs:
-                add(self._rot_row(i, j, d), kr, cr)
+        npair = len(m.pair_names) if contacts else 0
+        _assemble(J, self.col, x, ev.rot, m.body_mass, m.body_inertia, dt, theta, static,
+                  npair, m.pair_b1, m.pair_b2, m.pair_k, m.pair_e, m.pair_c, m.pair_dmax,
+                  ev.pair_npieces, ev.pair_pieces,
+                  m.elem_law, m.elem_k, m.elem_scale, m.elem_l0, m.elem_eps_star, m.elem_damping,
+                  m.elem_tension_only, m.elem_adr, m.elem_num, m.path_body, m.path_pos,
+                  ev.elem_tension, ev.elem_len, ev.elem_rate,
+                  m.joint_type, m.joint_b1, m.joint_b2, m.joint_a2, m.joint_axis1, m.joint_k, m.joint_c,
+                  m.joint_kr, m.joint_cr, m.joint_drive)
         return J
+
+
+@njit(cache=True)
+def _cross3(a, b):
+    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
+
+
+@njit(cache=True)
+def _perp(n):
+    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = _cross3(n, a)
+    e1 /= np.sqrt(e1 @ e1)
+    return e1, _cross3(n, e1)
+
+
+@njit(cache=True)
+def _add_row(J, col, i, ri, j, rj, n, s):
+    """J += s G^T G for the relative velocity along n of point rj (on j) w.r.t. ri (on i)."""
+    if s == 0.0:
+        return
+    idx = np.empty(12, np.int64)
+    g = np.empty(12)
+    cnt = 0
+    ci = col[i]
+    cj = col[j]
+    if ci >= 0:
+        ti = _cross3(ri, n)
+        for a in range(3):
+            idx[cnt] = ci + a
+            g[cnt] = -n[a]
+            cnt += 1
+        for a in range(3):
+            idx[cnt] = ci + 3 + a
+            g[cnt] = -ti[a]
+            cnt += 1
+    if cj >= 0:
+        tj = _cross3(rj, n)
+        for a in range(3):
+            idx[cnt] = cj + a
+            g[cnt] = n[a]
+            cnt += 1
+        for a in range(3):
+            idx[cnt] = cj + 3 + a
+            g[cnt] = tj[a]
+            cnt += 1
+    for u in range(cnt):
+        for w_ in range(cnt):
+            J[idx[u], idx[w_]] += s * g[u] * g[w_]
+
+
+@njit(cache=True)
+def _add_rot(J, col, i, j, e, s):
+    if s == 0.0:
+        return
+    idx = np.empty(6, np.int64)
+    g = np.empty(6)
+    cnt = 0
+    if col[i] >= 0:
+        for a in range(3):
+            idx[cnt] = col[i] + 3 + a
+            g[cnt] = -e[a]
+            cnt += 1
+    if col[j] >= 0:
+        for a in range(3):
+            idx[cnt] = col[j] + 3 + a
+            g[cnt] = e[a]
+            cnt += 1
+    for u in range(cnt):
+        for w_ in range(cnt):
+            J[idx[u], idx[w_]] += s * g[u] * g[w_]
+
+
+@njit(cache=True)
+def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
+              npair, pb1, pb2, pk, pe, pc, pdmax, npieces, pieces,
+              law, ek, escale, el0, eeps, edamp, etonly, adr, num, pbody, ppos, etens, elen, erate,
+              jtype, jb1, jb2, ja2, jax1, jk, jc, jkr, jcr, jdrive):
+    nb = x.shape[0]
+    for b in range(nb):
+        c = col[b]
+        if c >= 0 and not static:
+            for a in range(3):
+                J[c + a, c + a] += mass[b] / dt
+            Iw = rot[b] @ inertia[b] @ rot[b].T
+            for a in range(3):
+                for bb in range(3):
+                    J[c + 3 + a, c + 3 + bb] += Iw[a, bb] / dt
+
+    def scale(k, cc):
+        return k if static else theta * (theta * dt * k + cc)
+
+    # contact pieces
+    for p in range(npair):
+        i = pb1[p]
+        j = pb2[p]
+        K = pk[p]
+        e = pe[p]
+        for k in range(npieces[p]):
+            row = pieces[p, k]
+            if row[15] <= 0.0:
+                continue
+            xd = row[13]
+            if xd > 0:
+                kn = K * e * xd ** (e - 1.0)
+            else:
+                kn = K if e == 1.0 else 0.0
+            Cn = pc[p] * damping_ramp(xd, pdmax[p])
+            n = row[10:13].copy()
+            _add_row(J, col, j, row[7:10] - x[j], i, row[4:7] - x[i], n, scale(kn, Cn))
+    # path elements
+    for e_ in range(law.shape[0]):
+        T = etens[e_]
+        a = adr[e_]
+        nn = num[e_]
+        kk = ek[e_] * escale[e_]
+        if law[e_] == 1:
+            _, dT, _ = ligament_tension(elen[e_], erate[e_], el0[e_], kk, eeps[e_], 0.0)
+        else:
+            _, dT, _ = spring_tension(elen[e_], erate[e_], el0[e_], kk, 0.0, etonly[e_] == 1)
+        cd = edamp[e_] if T > 0 else 0.0
+        pts = np.empty((nn, 3))
+        for s_ in range(nn):
+            bb = pbody[a + s_]
+            pts[s_] = x[bb] + rot[bb] @ ppos[a + s_]
+        # axial term: G_tot = sum of segment rows (one tension along the whole path)
+        gtot = np.zeros(J.shape[0])
+        for s_ in range(nn - 1):
+            bi = pbody[a + s_]
+            bj = pbody[a + s_ + 1]
+            d = pts[s_ + 1] - pts[s_]
+            Ls = np.sqrt(d @ d)
+            if Ls < 1e-12:
+                continue
+            u = d / Ls
+            ri = pts[s_] - x[bi]
+            rj = pts[s_ + 1] - x[bj]
+            if col[bi] >= 0:
+                t_ = _cross3(ri, u)
+                for q_ in range(3):
+                    gtot[col[bi] + q_] -= u[q_]
+                    gtot[col[bi] + 3 + q_] -= t_[q_]
+            if col[bj] >= 0:
+                t_ = _cross3(rj, u)
+                for q_ in range(3):
+                    gtot[col[bj] + q_] += u[q_]
+                    gtot[col[bj] + 3 + q_] += t_[q_]
+            if T > 0:
+                e1, e2 = _perp(u)
+                _add_row(J, col, bi, ri, bj, rj, e1, scale(T / Ls, 0.0))
+                _add_row(J, col, bi, ri, bj, rj, e2, scale(T / Ls, 0.0))
+        s_tot = scale(dT, cd)
+        if s_tot != 0.0:
+            nz = np.nonzero(gtot)[0]
+            for u_ in nz:
+                for w_ in nz:
+                    J[u_, w_] += s_tot * gtot[u_] * gtot[w_]
+    # penalty joints
+    for jn in range(jtype.shape[0]):
+        i = jb1[jn]
+        j = jb2[jn]
+        p2 = x[j] + rot[j] @ ja2[jn]
+        n = rot[i] @ jax1[jn]
+        e1, e2 = _perp(n)
+        sl = scale(jk[jn], jc[jn])
+        sr = scale(jkr[jn], jcr[jn])
+        if jtype[jn] == 1:
+            _add_row(J, col, i, p2 - x[i], j, p2 - x[j], e1, sl)
+            _add_row(J, col, i, p2 - x[i], j, p2 - x[j], e2, sl)
+            if jdrive[jn] == 1:
+                _add_row(J, col, i, p2 - x[i], j, p2 - x[j], n, sl)
+        else:
+            for a in range(3):
+                ea = np.zeros(3)
+                ea[a] = 1.0
+                _add_row(J, col, i, p2 - x[i], j, p2 - x[j], ea, sl)
+        if jtype[jn] == 0:
+            _add_rot(J, col, i, j, e1, sr)
+            _add_rot(J, col, i, j, e2, sr)
+        else:
+            for a in range(3):
+                ea = np.zeros(3)
+                ea[a] = 1.0
+                _add_rot(J, col, i, j, ea, sr)

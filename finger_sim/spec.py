@@ -233,9 +233,20 @@ def _read_text(path: Path) -> str:
                          "expected a YAML text file"])
 
 
+class _Loader(yaml.SafeLoader):
+    """SafeLoader that also reads 1e4 and 3.0e4 as numbers (YAML 1.2; PyYAML's 1.1 rules make
+    them strings unless the exponent has a sign, a trap for every stiffness in a file)."""
+
+
+_Loader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+    list("-+0123456789."))
+
+
 def _parse(text: str, path) -> dict:
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_Loader)
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
         where = f"{path}:{mark.line + 1}" if mark else str(path)
@@ -276,7 +287,8 @@ ELEMENT_KEYS = {"type", "points", "stiffness", "eps_star", "rest_length", "dampi
 POINT_KEYS = {"body", "point"}
 LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "table", "ramp"}
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
-                   "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian"}
+                   "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
+                   "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -428,6 +440,13 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         "newton_tol": c.number(integ, "newton_tol", "integrator", default=1e-7, positive=True),
         "position_tol": c.number(integ, "position_tol", "integrator", default=0.0, min_value=0.0),
         "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "fd"), default="analytic"),
+        # solver: dynamic (implicit time integration) or static (quasi-static equilibrium path)
+        "solver": c.choice(integ, "solver", "integrator", ("dynamic", "static"), default="dynamic"),
+        "force_tol": c.number(integ, "force_tol", "integrator", default=1e-3, positive=True),
+        "torque_tol": c.number(integ, "torque_tol", "integrator", default=1e-2, positive=True),
+        "static_dt": c.number(integ, "static_dt", "integrator", default=0.02, positive=True),
+        "max_move": c.number(integ, "max_move", "integrator", default=0.01, positive=True),
+        "stabilization": c.number(integ, "stabilization", "integrator", default=0.5, min_value=0.0),
         "dt_force": c.number(integ, "dt_force", "integrator", default=1e-6, positive=True),
         "max_depth_step": c.number(integ, "max_depth_step", "integrator", default=0.02, positive=True),
         "max_newton": c.number(integ, "max_newton", "integrator", default=10, positive=True,

@@ -16,6 +16,9 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # the velocity test alone, same trajectory to 0.1 deg over the first 0.05 s)
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 1.0e-6}
 limits: {max_penetration: 1.0}
+# plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
+# its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver
+hinge: {stiffness: 3.0e4, rotational_stiffness: 1.0e6}
 plate_force: 0.1         # N per side: the ACL palmar segment replaced by a force on the plate
 ligaments:
   pip:

@@ -52,8 +52,22 @@ def _world(assembly, body, p):
     return [a + b for a, b in zip(pos, p)]
 
 
+FINGER_KEYS = {"name", "kind", "meshes", "density", "mass_scale", "contact", "integrator", "limits",
+               "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds",
+               "gravity", "protocols", "fdp_force"}
+ELEMENT_KEYS = {"type", "k", "eps_star", "enabled", "scale", "rest_length", "damping"}
+
+
+def is_finger_params(data) -> bool:
+    """A finger parameter file (params/finger.yaml style) rather than a generic scene."""
+    return isinstance(data, dict) and (data.get("kind") == "finger" or "ligaments" in data)
+
+
 def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     """Scene dict (YAML units) from a finger parameter mapping."""
+    unknown = sorted(set(finger) - FINGER_KEYS)
+    if unknown:
+        raise SpecError([f"{source}: {k}: unknown key; expected one of {sorted(FINGER_KEYS)}" for k in unknown])
     mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
     assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
     lm = Landmarks(mesh_dir, assembly)
@@ -82,7 +96,7 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     for plate, h in assembly["hinges"].items():
         anchor = _world(assembly, h["parent"], lm.get(h["parent"], h["point_in_parent"], f"{source}: hinges"))
         joints[f"{plate}_hinge"] = {"type": "revolute", "parent": h["parent"], "child": plate,
-                                    "anchor": anchor, "axis": h["axis"]}
+                                    "anchor": anchor, "axis": h["axis"], **(finger.get("hinge") or {})}
     joints["fdp_slide"] = {"type": "prismatic", "parent": "pp", "child": "fdp_slider",
                            "anchor": bodies["fdp_slider"]["position"], "axis": [-1.0, 0.0, 0.0]}
     for name, jt in (finger.get("welds") or {}).items():
@@ -154,6 +168,9 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
 def _element(par: dict, pts: list, where: str) -> dict:
     if not isinstance(par, dict):
         raise SpecError([f"{where}: expected a mapping with k and eps_star"])
+    bad = sorted(set(par) - ELEMENT_KEYS)
+    if bad:
+        raise SpecError([f"{where}.{k}: unknown key; expected one of {sorted(ELEMENT_KEYS)}" for k in bad])
     e = {"type": par.get("type", "ligament"), "points": pts, "stiffness": par.get("k"),
          "eps_star": par.get("eps_star"), "enabled": par.get("enabled", True), "scale": par.get("scale", 1.0)}
     if "rest_length" in par:
@@ -163,7 +180,14 @@ def _element(par: dict, pts: list, where: str) -> dict:
     return e
 
 
-def load_finger(path: str | Path) -> dict:
-    """Read params/finger.yaml (+ nothing else) and return the scene dict."""
+def load_params(path: str | Path, overlays=(), sets=()) -> dict:
+    """The finger parameter mapping of `path` with overlay files and --set edits applied."""
+    from .overlay import apply_edits
     data, _ = read_yaml(path)
+    return apply_edits(data, overlays, sets)
+
+
+def load_finger(path: str | Path, overlays=(), sets=()) -> dict:
+    """Read params/finger.yaml (+ overlays, --set edits) and return the scene dict."""
+    data = load_params(path, overlays, sets)
     return build_scene(data, str(path), Path(path).parent)

@@ -1,0 +1,93 @@
+"""Finger measurements of MODEL.md section 5: joint angles, FDP excursions, palmar plate.
+
+Joint coordinate system (ISB-style, for the hand): both bone frames have x along the long
+axis (distal), y dorsal, z radial (left hand). The rotation of the distal bone relative
+to the proximal one, R = R_p^T R_d, is decomposed as R = Rz(-flexion) Ry(abduction)
+Rx(rotation): flexion about the proximal bone's lateral axis (positive = palmar), then
+ab/adduction about the floating (dorsal) axis, then axial rotation about the distal
+bone's long axis. 0 deg = long axes parallel (the assembled extended pose).
+FDP excursions (MODEL.md section 4): total = the slider's translation; over the DIP =
+change of l(1-2) + l(3-4), over the PIP = change of l(7-8) + l(9-10), 1-based control
+points, both from the first sample.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from ..quat import quat_to_mat
+from ..units import angle_to_deg
+
+
+def joint_angles(R_prox, R_dist):
+    """(flexion, abduction, rotation) in degrees of the distal bone relative to the proximal."""
+    R = R_prox.T @ R_dist
+    a = np.arctan2(R[1, 0], R[0, 0])
+    b = np.arcsin(np.clip(-R[2, 0], -1.0, 1.0))
+    c = np.arctan2(R[2, 1], R[2, 2])
+    return angle_to_deg(-a), angle_to_deg(b), angle_to_deg(c)
+
+
+class FingerMeasures:
+    """Extra time-series columns of the finger (a Recorder `extra` callback)."""
+
+    def __init__(self, model):
+        self.m = model
+        n = model.body_names
+        self.b = {k: n.index(k) for k in ("pp", "mp", "dp", "vp_pip", "vp_dip") if k in n}
+        self.fdp = model.elem_names.index("fdp") if "fdp" in model.elem_names else -1
+        self.slide = model.joint_names.index("fdp_slide") if "fdp_slide" in model.joint_names else -1
+        self.hinge = model.joint_names.index("vp_pip_hinge") if "vp_pip_hinge" in model.joint_names else -1
+        self.pair_vp = model.pair_names.index("vp_pip") if "vp_pip" in model.pair_names else -1
+        self._ref = None
+        self._gap = None
+
+    def _fdp_points(self, sim):
+        m, e = self.m, self.fdp
+        a, n = m.elem_adr[e], m.elem_num[e]
+        return np.array([sim.x[m.path_body[a + s]] + quat_to_mat(sim.q[m.path_body[a + s]]) @ m.path_pos[a + s]
+                         for s in range(n)])
+
+    def _plate_gap(self, sim):
+        """Gap (mm) of VP_PIP to the PP head: surface distance, or -depth when pressed."""
+        if self.pair_vp >= 0 and sim.ev.pair_depth[self.pair_vp] > 0:
+            return -float(sim.ev.pair_depth[self.pair_vp])
+        import fcl
+        m = self.m
+        if self._gap is None:
+            objs = []
+            for name in ("vp_pip", "pp"):
+                mesh = m.meshes[m.body_mesh[self.b[name]]]
+                bvh = fcl.BVHModel()
+                bvh.beginModel(len(mesh.vert), len(mesh.face))
+                bvh.addSubModel(mesh.vert, mesh.face)
+                bvh.endModel()
+                objs.append(bvh)
+            self._gap = objs
+        tf = []
+        for name in ("vp_pip", "pp"):
+            b = self.b[name]
+            tf.append(fcl.CollisionObject(self._gap[len(tf)], fcl.Transform(quat_to_mat(sim.q[b]), sim.x[b])))
+        res = fcl.DistanceResult()
+        return float(fcl.distance(tf[0], tf[1], fcl.DistanceRequest(), res))
+
+    def __call__(self, sim) -> dict:
+        rot = {k: quat_to_mat(sim.q[b]) for k, b in self.b.items()}
+        out = {}
+        if self.fdp >= 0:
+            P = self._fdp_points(sim)
+            seg = np.linalg.norm(np.diff(P, axis=0), axis=1)     # seg[i] = l(i+1 - i+2), 1-based
+            dip = seg[0] + seg[2]
+            pip = seg[6] + seg[8]
+            if self._ref is None:
+                self._ref = (sim.ev.joint_pos[self.slide] if self.slide >= 0 else 0.0, dip, pip)
+            exc = (sim.ev.joint_pos[self.slide] - self._ref[0]) if self.slide >= 0 else 0.0
+            out.update({"excursion_mm": exc, "excursion_pip_mm": self._ref[2] - pip,
+                        "excursion_dip_mm": self._ref[1] - dip,
+                        "fdp_force_N": float(sim.ev.elem_tension[self.fdp])})
+        for j, (p, d) in {"pip": ("pp", "mp"), "dip": ("mp", "dp")}.items():
+            f, a, r = joint_angles(rot[p], rot[d])
+            out.update({f"{j}_flexion_deg": f, f"{j}_abduction_deg": a, f"{j}_rotation_deg": r})
+        if self.hinge >= 0:
+            out["vp_pip_angle_deg"] = angle_to_deg(sim.ev.joint_pos[self.hinge])
+            out["vp_pip_gap_mm"] = self._plate_gap(sim)
+        return out

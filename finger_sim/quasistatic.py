@@ -1,0 +1,313 @@
+"""Quasi-static equilibrium path: the free bodies at rest under the loads of each instant.
+
+A quasi-static protocol (a slow tendon pull, a force hold) is a sequence of equilibria.
+At pseudo-time t (which only schedules the drives and tables) every free body satisfies
+    f_b(t, x, q) = 0 (N),   tau_b(t, x, q) = 0 (N mm, about the COM)
+with all velocities zero, so inertia and damping vanish and nothing depends on masses
+or on the ramp rate. Unknowns per free body: a displacement d = (dx mm, world rotation
+vector rad). Each solve is Levenberg-Marquardt on Newton's equations with the stiffness
+K = -dF/dd assembled from the elements (jacobian.py, static=True):
+    (K + lam D) d = F,   D = diag(K) (floored),   |d_i| <= max_move
+lam shrinks after an accepted update (lower residual) and grows after a rejected one, so
+the iteration is Newton near the solution and a damped descent far from it, and it stays
+well defined where a body has no stiffness yet (slack ligaments, open contact).
+Converged: every |f| <= force_tol and |tau| <= torque_tol. The path is followed in
+increments of static_dt with a secant predictor (the last increment's displacement,
+scaled), halved when a solve fails and grown again after fast ones.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .contact.law import pair_contact
+from .contact.volume import MAX_PIECES, PIECE_COLS
+from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
+from .simulate import Simulation, SimulationDiverged
+
+
+LAM_MIN = 1e-6
+FD_STEP = 2e-4   # mm, finite-difference step of the contact stiffness at the farthest point
+STALL = 10.0    # a stalled solve is accepted within STALL x the tolerances
+
+
+def _se3_v(th):
+    """V(theta) of the SE(3) exponential: translation of the origin = V v."""
+    phi2 = float(th @ th)
+    Kx = np.array([[0.0, -th[2], th[1]], [th[2], 0.0, -th[0]], [-th[1], th[0], 0.0]])
+    if phi2 < 1e-8:
+        a, b = 0.5 - phi2 / 24.0, 1.0 / 6.0 - phi2 / 120.0
+    else:
+        phi = np.sqrt(phi2)
+        a, b = (1.0 - np.cos(phi)) / phi2, (phi - np.sin(phi)) / (phi2 * phi)
+    return np.eye(3) + a * Kx + b * (Kx @ Kx)
+
+
+class EquilibriumFailed(RuntimeError):
+    pass
+
+
+class QuasiStaticSimulation(Simulation):
+    """Drop-in for Simulation (same t, x, q, ev, run, advance_to) that follows equilibria."""
+
+    def __init__(self, model, **options):
+        super().__init__(model)
+        cfg = model.integrator
+        self.force_tol = float(options.get("force_tol", cfg.get("force_tol", 1e-3)))
+        self.torque_tol = float(options.get("torque_tol", cfg.get("torque_tol", 1e-2)))
+        self.max_move = float(options.get("max_move", cfg.get("max_move", 0.01)))
+        self.dt0 = float(options.get("static_dt", cfg.get("static_dt", 0.02)))
+        self.max_iter = int(options.get("max_iter", 100))
+        self.v[:] = 0.0
+        self.w[:] = 0.0
+        self.free = model.free_bodies
+        self.ndof = 6 * len(self.free)
+        self.iterations = 0
+        self.stab_force = 0.0
+        self.stab_force_max = 0.0
+        self._scratch = np.zeros((MAX_PIECES, PIECE_COLS + 2))
+        self._radius = np.array([2.0 * np.sqrt(np.trace(model.body_inertia[b]) / (2.0 * model.body_mass[b]))
+                                 for b in self.free])     # mm, ~ the farthest point from the COM
+        self.stalled = 0
+        self._lam = LAM_MIN
+        self.stab = float(options.get("stabilization", cfg.get("stabilization", 0.5)))
+        self._last = None       # (displacement of the last increment, its length)
+        self._h = self.dt0
+        self.residual_max = (0.0, 0.0)   # worst accepted |f| N, |tau| N mm
+
+    # --- generalised displacement of the free bodies
+    def _apply(self, x, q, d):
+        """Move each body by the rigid motion exp(twist) of its update (rotation vector, COM
+        translation): points on the twist's screw axis (a hinge anchor) stay on it exactly,
+        where a straight-line COM update would pull a stiff penalty joint apart by r phi^2 / 2."""
+        x1, q1 = x.copy(), q.copy()
+        for k, b in enumerate(self.free):
+            x1[b] = x[b] + _se3_v(d[6 * k + 3:6 * k + 6]) @ d[6 * k:6 * k + 3]
+            q1[b] = quat_normalize(quat_mul(quat_from_rotvec(d[6 * k + 3:6 * k + 6]), q[b]))
+        return x1, q1
+
+    def _loads(self, t, x, q, ev=None):
+        ev = ev or self.integ.ev
+        self.integ.evaluate(t, x, q, self.v, self.w, ev)
+        r = np.empty(self.ndof)
+        for k, b in enumerate(self.free):
+            r[6 * k:6 * k + 3] = ev.f[b]
+            r[6 * k + 3:6 * k + 6] = ev.tau[b]
+        return r
+
+    def _norm(self, r):
+        f = r.reshape(-1, 6)
+        return float(np.sqrt(np.sum((f[:, :3] / self.force_tol) ** 2) + np.sum((f[:, 3:] / self.torque_tol) ** 2)))
+
+    def _move(self, d):
+        """Largest point displacement (mm) of an update: rotations weighted by twice the
+        radius of gyration (a 0.01 rad turn moves a plate's tip ~0.1 mm)."""
+        dd = d.reshape(-1, 6)
+        return max(float(np.abs(dd[:, :3]).max()), float((np.linalg.norm(dd[:, 3:], axis=1) * self._radius).max()))
+
+    def _step(self, K, D, lam, r):
+        """Update d = (K + lam D)^-1 r inside the trust region (no point moves more than
+        max_move mm). The region is enforced by raising lam, not by scaling d: a stiff
+        direction (a penalty joint 1e-5 mm off) keeps its full correction while the soft
+        ones are held back. Returns (d, lam used)."""
+        for _ in range(60):
+            A = K + lam * D
+            try:
+                d = np.linalg.solve(A, r)
+            except np.linalg.LinAlgError:
+                d = np.linalg.lstsq(A, r, rcond=None)[0]
+            big = self._move(d) / self.max_move
+            if big <= 1.0:
+                return d, lam
+            lam = max(lam, 1e-6) * max(2.0, big)
+        return d / big, lam
+
+    def _note_stab(self, c, D, xr, qr, x, q):
+        """Largest stabilisation force (N) on any body at the accepted equilibrium."""
+        s = (c * (D @ self._displacement(xr, qr, x, q))).reshape(-1, 6)
+        self.stab_force = float(np.linalg.norm(s[:, :3], axis=1).max(initial=0.0))
+        self.stab_force_max = max(self.stab_force_max, self.stab_force)
+
+    def _contact_stiffness(self, x, q):
+        """-dW/dd of the contact loads by one-sided finite differences of each pair alone
+        (6 per free body of the pair). Unlike the normal-only analytic term it has the
+        geometric stiffness of the contact normals turning as surfaces slide (a ball
+        centring in its socket, a condyle in its facet); the step, 2e-4 mm at the
+        farthest point, spans the facet-scale kinks of the force, giving a secant."""
+        m = self.m
+        K = np.zeros((self.ndof, self.ndof))
+        rot = np.array([quat_to_mat(qq) for qq in q])
+        arrays = self.integ.mesh_arrays
+        zero = np.zeros_like(x)
+        col = self.integ.assembler.col
+        h = FD_STEP
+        for p in range(len(m.pair_names)):
+            i1, i2 = m.pair_b1[p], m.pair_b2[p]
+
+            def wrench(xx, rr):
+                f = np.zeros_like(x)
+                tau = np.zeros_like(x)
+                pair_contact(arrays[m.body_mesh[i1]], arrays[m.body_mesh[i2]], i1, i2, m.pair_k[p], m.pair_e[p],
+                             0.0, 0.0, 1.0, m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], xx, rr, zero, zero,
+                             f, tau, self._scratch)
+                w = np.zeros(self.ndof)
+                for b in (i1, i2):
+                    if col[b] >= 0:
+                        w[col[b]:col[b] + 3] = f[b]
+                        w[col[b] + 3:col[b] + 6] = tau[b]
+                return w
+
+            w0 = wrench(x, rot)
+            if not np.any(w0) and self.ev.pair_depth[p] <= 0.0:
+                continue      # apart: no stiffness (a first touch is found by the residual)
+            for b in (i1, i2):
+                c0 = col[b]
+                if c0 < 0:
+                    continue
+                k = list(self.free).index(b)
+                for a in range(6):
+                    d = np.zeros(self.ndof)
+                    d[c0 + a] = h if a < 3 else h / self._radius[k]
+                    x1, q1 = self._apply(x, q, d)
+                    r1 = rot.copy()
+                    r1[b] = quat_to_mat(q1[b])
+                    K[:, c0 + a] -= (wrench(x1, r1) - w0) / d[c0 + a]
+        return K
+
+    def _metric(self, q):
+        """Levenberg-Marquardt / stabilisation metric: per body diag(1, 1, 1, r^2, r^2, r^2)
+        with r the body's radius (mm), so lam and the stabilisation are stiffnesses (N/mm) at
+        the body's points, the same for a light plate as for a bone (statics has no use for
+        masses, and a mass metric would hold the heavy bones still while a plate moves)."""
+        D = np.zeros((self.ndof, self.ndof))
+        for k in range(len(self.free)):
+            D[6 * k:6 * k + 3, 6 * k:6 * k + 3] = np.eye(3)
+            D[6 * k + 3:6 * k + 6, 6 * k + 3:6 * k + 6] = np.eye(3) * self._radius[k] ** 2
+        return D
+
+    def _converged(self, r):
+        f = r.reshape(-1, 6)
+        return bool(np.all(np.abs(f[:, :3]) <= self.force_tol) and np.all(np.abs(f[:, 3:]) <= self.torque_tol))
+
+    def solve(self, t, x, q, ref=None):
+        """Equilibrium at pseudo-time t starting from (x, q). Returns (x, q, iterations).
+
+        Solved: F(x) - c D (x - x_ref) = 0, the loads plus a weak stabilisation spring
+        (c = `stabilization`, N/mm per unit of the metric D) tying each body to its pose
+        at the previous increment x_ref. Like Abaqus's contact stabilisation it makes the
+        problem well posed where a body has no stiffness yet (slack ligaments, a plate
+        short of its condyle, a bone pushed off before its collaterals tighten); its force
+        is reported (`stabilization_N`) and must stay small against the loads. Levenberg-
+        Marquardt on (K + c D + lam D) d = r, each update accepted only if the residual
+        falls, after a second-order correction when a rotation's second-order error
+        loads a stiff penalty joint or contact."""
+        xr, qr = (x, q) if ref is None else ref
+        c = self.stab
+        D = self._metric(q)
+
+        def resid(x, q):
+            r = self._loads(t, x, q)
+            if c > 0.0:
+                r = r - c * (D @ self._displacement(xr, qr, x, q))
+            return r
+
+        Dinv = np.linalg.inv(D)
+
+        def norm(r):
+            # merit r^T D^-1 r: for a large lam the update is D^-1 r / lam and this merit
+            # falls for any symmetric K >= 0 (a tolerance-scaled norm need not)
+            return float(r @ Dinv @ r) if np.all(np.isfinite(r)) else np.inf
+
+        r = resid(x, q)
+        rn = norm(r)
+        lam = self._lam
+        self.stab_force = 0.0
+        for it in range(1, self.max_iter + 1):
+            if self._converged(r):
+                self._lam = lam
+                self._note_stab(c, D, xr, qr, x, q)
+                return x, q, it - 1
+            K = self.integ.assembler.assemble((x, q, self.v, self.w), self.integ.ev, 1.0, 1.0, static=True,
+                                              contacts=False)
+            K = K + self._contact_stiffness(x, q) + c * D
+            self.integ.n_jac += 1
+            accepted = False
+            while lam < 1e10:
+                d, lam = self._step(K, D, lam, r)
+                A = K + lam * D
+                x1, q1 = self._apply(x, q, d)
+                r1 = resid(x1, q1)
+                rn1 = norm(r1)
+                if not rn1 < rn and np.isfinite(rn1):
+                    x2, q2 = self._apply(x1, q1, self._step(K, D, lam, r1)[0])
+                    r2 = resid(x2, q2)
+                    rn2 = norm(r2)
+                    if rn2 < rn:
+                        x1, q1, r1, rn1 = x2, q2, r2, rn2
+                if rn1 < rn:
+                    x, q, r, rn = x1, q1, r1, rn1
+                    lam = max(lam / 4.0, LAM_MIN)
+                    accepted = True
+                    break
+                if float(np.abs(d).max()) < 1e-12:
+                    break      # no smaller update helps: a kink of the faceted contact force
+                lam = max(lam, 1e-3) * 8.0
+            if not accepted:
+                break
+        r = resid(x, q)         # loads reported at the returned state
+        self._lam = LAM_MIN
+        f = r.reshape(-1, 6)
+        if (np.abs(f[:, :3]).max() <= STALL * self.force_tol
+                and np.abs(f[:, 3:]).max() <= STALL * self.torque_tol):
+            # a kink of the faceted contact force can leave a small residual no update
+            # removes; accept it within STALL x the tolerances, and count it
+            self.stalled += 1
+            self._note_stab(c, D, xr, qr, x, q)
+            return x, q, self.max_iter
+        raise EquilibriumFailed(
+            f"no equilibrium at t = {t:.6g}: residual |f| {np.abs(f[:, :3]).max():.3g} N, "
+            f"|tau| {np.abs(f[:, 3:]).max():.3g} N mm (tolerances {self.force_tol:g} N, "
+            f"{self.torque_tol:g} N mm)")
+
+    def _displacement(self, x0, q0, x1, q1):
+        from .quat import quat_conj, quat_to_rotvec
+        d = np.empty(self.ndof)
+        for k, b in enumerate(self.free):
+            d[6 * k:6 * k + 3] = x1[b] - x0[b]
+            d[6 * k + 3:6 * k + 6] = quat_to_rotvec(quat_mul(q1[b], quat_conj(q0[b])))
+        return d
+
+    def advance_to(self, t_target):
+        h = self._h
+        cfg = self.m.integrator
+        while self.t < t_target - 1e-12:
+            h = min(h, t_target - self.t)
+            t1 = self.t + h
+            x, q = self.x, self.q
+            if self._last is not None:
+                # secant predictor: the start and the stabilisation's reference, so the
+                # stabilisation resists only departures from the path's smooth continuation
+                d_prev, h_prev = self._last
+                x, q = self._apply(x, q, d_prev * (h / h_prev))
+            try:
+                x1, q1, its = self.solve(t1, x, q, ref=(x, q))
+            except EquilibriumFailed as exc:
+                self.rejected += 1
+                h = h / 2
+                if h < cfg["dt_min"] * 1e3 or h < 1e-9 * max(1.0, t_target):
+                    worst = int(np.argmax(self.ev.pair_depth)) if len(self.m.pair_names) else -1
+                    pair = self.m.pair_names[worst] if worst >= 0 else None
+                    raise SimulationDiverged(f"t = {self.t:.6g} s: quasi-static increment collapsed ({exc}); "
+                                             f"deepest contact pair: {pair}", self.t, None, pair)
+                continue
+            self._last = (self._displacement(self.x, self.q, x1, q1), h)
+            self.x, self.q = x1, q1
+            self.t = t1
+            self.steps += 1
+            self.iterations += its
+            self.check()
+            if its <= 6:
+                h = min(h * 1.5, self.dt0)
+        self._h = h
+
+    def kinetic_energy(self):
+        return 0.0

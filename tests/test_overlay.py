@@ -1,0 +1,76 @@
+"""Model edits without code (--set, overlay files), YAML number forms, JCS angles."""
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial.transform import Rotation
+
+from finger_sim.finger.builder import load_finger, load_params
+from finger_sim.finger.measures import joint_angles
+from finger_sim.finger.overlay import apply_set, deep_merge, parse_set
+from finger_sim.spec import SpecError, _parse
+
+PARAMS = "params/finger.yaml"
+
+
+def test_yaml_exponent_without_sign_is_a_number():
+    d = _parse("a: 3.0e4\nb: 1e-3\nc: 10\nd: abc\ne: 2E5\n", "x.yaml")
+    assert d == {"a": 30000.0, "b": 0.001, "c": 10, "d": "abc", "e": 200000.0}
+
+
+def test_parse_set_reads_yaml_values():
+    assert parse_set("a.b.c=false") == (["a", "b", "c"], False)
+    assert parse_set("x=1e3") == (["x"], 1000.0)
+    assert parse_set("welds.pip={angle: 90}") == (["welds", "pip"], {"angle": 90})
+    with pytest.raises(SpecError, match="KEY.PATH=VALUE"):
+        parse_set("novalue")
+    with pytest.raises(SpecError, match="empty key"):
+        parse_set("a..b=1")
+
+
+def test_apply_set_and_merge_do_not_touch_the_input():
+    base = {"a": {"b": 1, "c": {"d": 2}}}
+    out = apply_set(base, "a.c.d=5")
+    assert out["a"]["c"]["d"] == 5 and base["a"]["c"]["d"] == 2
+    with pytest.raises(SpecError, match="a.b is a int"):
+        apply_set(base, "a.b.x=1")
+    m = deep_merge(base, {"a": {"c": {"e": 3}}, "z": [1]})
+    assert m == {"a": {"b": 1, "c": {"d": 2, "e": 3}}, "z": [1]}
+
+
+def test_cut_ligament_by_set_and_by_overlay(tmp_path):
+    scene = load_finger(PARAMS, sets=["ligaments.pip.pcl_dorsal.ulnar.enabled=false"])
+    assert scene["elements"]["pip_pcl_dorsal_ulnar"]["enabled"] is False
+    assert scene["elements"]["pip_pcl_dorsal_radial"]["enabled"] is True
+    ov = tmp_path / "cut.yaml"
+    ov.write_text("ligaments:\n  pip:\n    pcl_dorsal:\n      ulnar: {enabled: false}\n      radial: {scale: 0.5}\n")
+    scene = load_finger(PARAMS, overlays=[ov])
+    assert scene["elements"]["pip_pcl_dorsal_ulnar"]["enabled"] is False
+    assert scene["elements"]["pip_pcl_dorsal_radial"]["scale"] == 0.5
+    # the K values survive the merge
+    assert scene["elements"]["pip_pcl_dorsal_radial"]["stiffness"] == 290
+
+
+def test_weld_and_contact_edits():
+    scene = load_finger(PARAMS, sets=["welds.dip.angle=30", "contact.stiffness=2000"])
+    assert scene["joints"]["dip_weld"]["type"] == "weld" and scene["joints"]["dip_weld"]["angle"] == 30
+    assert all(c["stiffness"] == 2000 for c in scene["contacts"])
+
+
+def test_typos_are_errors_naming_the_key():
+    with pytest.raises(SpecError, match="enabeld: unknown key"):
+        load_finger(PARAMS, sets=["ligaments.pip.pcl_dorsal.ulnar.enabeld=false"])
+    with pytest.raises(SpecError, match="unknown element"):
+        load_finger(PARAMS, sets=["ligaments.pip.pcl_dorsl.ulnar.enabled=false"])
+    with pytest.raises(SpecError, match="ligamnts: unknown key"):
+        load_finger(PARAMS, sets=["ligamnts.x=1"])
+    assert load_params(PARAMS)["fdp"]["k"] == 5000
+
+
+@pytest.mark.parametrize("flex,abd,rot", [(30.0, 0.0, 0.0), (75.0, 4.0, -3.0), (-10.0, -2.0, 5.0)])
+def test_joint_angles_recover_a_cardan_rotation(flex, abd, rot):
+    Rp = Rotation.from_euler("xyz", [10, -20, 5], degrees=True).as_matrix()
+    # distal = proximal * Rz(-flexion) Ry(abduction) Rx(rotation)
+    Rrel = Rotation.from_euler("ZYX", [-flex, abd, rot], degrees=True).as_matrix()
+    f, a, r = joint_angles(Rp, Rp @ Rrel)
+    assert (f, a, r) == pytest.approx((flex, abd, rot), abs=1e-9)
