@@ -20,7 +20,8 @@ from . import __version__
 
 log = logging.getLogger("finger_sim")
 
-EXIT_OK, EXIT_FAILED, EXIT_INVALID, EXIT_DIVERGED, EXIT_INTERRUPTED, EXIT_TERMINATED = 0, 1, 2, 3, 130, 143
+from .runner import (EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK,  # noqa: F401
+                     EXIT_TERMINATED, Terminated, _on_sigterm)
 
 EXAMPLES = """examples:
   finger-sim run examples/socket.yaml --out out/socket
@@ -52,57 +53,6 @@ GEOMETRY_HELP = {"make-geometry": "generate the parametric bone meshes, landmark
                  "show-geometry": "PNG views of a mesh folder with labelled landmarks"}
 
 
-class Terminated(KeyboardInterrupt):
-    """SIGTERM (or SIGHUP), turned into an exception so partial results are written like
-    for Ctrl-C. Exit code 128 + the signal number."""
-
-    def __init__(self, signum: int = signal.SIGTERM):
-        self.signum = int(signum)
-        super().__init__(signal.Signals(self.signum).name)
-
-    @property
-    def exit_code(self) -> int:
-        return 128 + self.signum
-
-
-def _on_sigterm(signum, frame):
-    raise Terminated(signum)
-
-
-@contextmanager
-def _signals_blocked():
-    """Hold SIGINT/SIGTERM while results are written (they are delivered afterwards)."""
-    sigs = {signal.SIGINT, signal.SIGTERM} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP") else set())
-    mask = getattr(signal, "pthread_sigmask", None)
-    old = mask(signal.SIG_BLOCK, sigs) if mask else None
-    try:
-        yield
-    finally:
-        if mask:
-            mask(signal.SIG_SETMASK, old)
-
-
-def _progress_bar(quiet: bool, t_end: float):
-    """(update(t, t_end), close()) for a tqdm bar on stderr; no bar with --quiet or
-    when stderr is not a terminal (a file, a pipe, CI)."""
-    if quiet or not sys.stderr.isatty():
-        return None, lambda: None
-    from tqdm import tqdm
-    try:
-        cols, rows = os.get_terminal_size(sys.stderr.fileno())
-    except (OSError, ValueError, AttributeError):
-        cols, rows = 0, 0
-    # a terminal that reports a 0 x 0 size (fresh pty, some CI runners) would hide the bar
-    bar = tqdm(total=t_end, unit="s(sim)", file=sys.stderr, leave=False,
-               ncols=None if cols > 0 else 80, nrows=None if rows > 0 else 24,
-               bar_format="{l_bar}{bar}| {n:.3f}/{total:.3f} s [{elapsed}<{remaining}]")
-
-    def update(t, _t_end):
-        bar.n = min(t, t_end)
-        bar.refresh()
-    return update, bar.close
-
-
 def _positive_float(text: str) -> float:
     try:
         v = float(text)
@@ -117,28 +67,21 @@ def _mesh_files(spec) -> list:
     return [b["mesh"]["file"] for b in spec["bodies"].values() if "file" in b["mesh"]]
 
 
-def _logged(progress, rec):
-    def update(t, t_end):
-        log.debug("t = %.6g s, %d samples", t, rec.rows)
-        if progress is not None:
-            progress(t, t_end)
-    return update
-
-
-def make_simulation(model):
-    """Simulation for the scene's integrator.solver: dynamic (default) or static."""
-    if model.integrator.get("solver") == "static":
-        from .quasistatic import QuasiStaticSimulation
-        return QuasiStaticSimulation(model)
-    from .simulate import Simulation
-    return Simulation(model)
-
-
 def cmd_run(args) -> int:
+    from .spec import read_yaml
+    data, _ = read_yaml(args.scene)
+    from .finger.builder import is_finger_params
+    if is_finger_params(data) or args.protocol:
+        from .protocols import run_protocol
+        return run_protocol(args)
+    if args.overlay or args.set:
+        from .finger.overlay import apply_edits
+        from .spec import SpecError
+        raise SpecError([f"{args.scene}: --overlay/--set edit finger parameter files (params/finger.yaml); "
+                         "expected a finger file or no edits"])
     from .compile import compile_scene
-    from .io import Recorder, file_digest, versions, write_json_atomic
-    from .simulate import Simulation, SimulationDiverged
-    from .spec import SpecError, load_scene
+    from .runner import run_to_dir
+    from .spec import load_scene
     spec = load_scene(args.scene)            # validates: SpecError -> exit 2
     log.info("scene %s: %d bodies, %d joints, %d contacts, %d elements, %d loads", args.scene,
              len(spec["bodies"]), len(spec["joints"]), len(spec["contacts"]), len(spec["elements"]),
@@ -150,74 +93,9 @@ def cmd_run(args) -> int:
     for w in caught:
         log.debug("compile: %s", w.message)
     log.info("compiled in %.2f s", time.perf_counter() - t0)
-    t_end = args.t_end or model.integrator["t_end"]
     inputs = [str(args.scene)] + _mesh_files(spec)
-    info = {"scene": str(args.scene), "inputs": inputs, "inputs_sha256": file_digest(inputs),
-            "versions": versions(), "t_end_s": t_end, "status": "running",
-            "started": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
-    out = Path(args.out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(out / "run.json", info)      # a killed run still says what it was
-        rec = Recorder(model, out / "timeseries.csv")
-    except OSError as e:
-        raise SpecError([f"--out {out}: cannot write results there ({e.strerror or e})"])
-    log.info("writing %s and %s", rec.path, out / "run.json")
-    progress, close = None, (lambda: None)
-    wall = time.perf_counter()
-    code = EXIT_OK
-    sim = None
-    try:
-        progress, close = _progress_bar(args.quiet, t_end)
-        if log.isEnabledFor(logging.DEBUG):
-            progress = _logged(progress, rec)
-        sim = make_simulation(model)
-        sim.run(t_end, rec, progress=progress)
-        if sim.t < t_end - 1e-12 * max(1.0, t_end):
-            # Simulation.run makes round(t_end / output_dt) samples, so it can stop up to
-            # half an output interval short of t_end: finish the last piece here
-            sim.advance_to(t_end)
-            rec.sample(sim)
-            if progress is not None:
-                progress(sim.t, t_end)
-        info["status"] = "finished"
-    except SimulationDiverged as exc:
-        info["status"] = "diverged"
-        info["error"] = str(exc)
-        code = EXIT_DIVERGED
-    except KeyboardInterrupt as exc:
-        info["status"] = "interrupted"
-        info["error"] = f"terminated ({exc.args[0]})" if isinstance(exc, Terminated) else "interrupted (SIGINT)"
-        code = exc.exit_code if isinstance(exc, Terminated) else EXIT_INTERRUPTED
-    except BaseException as exc:     # an engine bug: keep what we have, then show the traceback
-        info["status"] = "failed"
-        info["error"] = f"{type(exc).__name__}: {exc}"
-        code = EXIT_FAILED
-        raise
-    finally:
-        with _signals_blocked():
-            close()
-            rec.close()
-            t_reached = sim.t if sim is not None else 0.0
-            info.update({"wall_time_s": time.perf_counter() - wall, "t_reached_s": t_reached,
-                         "steps": getattr(sim, "steps", 0), "rejected_steps": getattr(sim, "rejected", 0),
-                         "forced_steps": getattr(sim, "forced", 0),
-                         "force_evaluations": sim.integ.n_eval if sim is not None else 0,
-                         "jacobians": sim.integ.n_jac if sim is not None else 0,
-                         "samples": rec.rows, "warnings": list(getattr(sim, "warnings", []))})
-            write_json_atomic(out / "run.json", info)
-            if code == EXIT_DIVERGED:
-                print(f"finger-sim: run stopped: {info['error']}; {rec.rows} samples kept in {rec.path}",
-                      file=sys.stderr)
-            elif info["status"] == "interrupted":
-                print(f"finger-sim: {info['error']} at t = {t_reached:.6g} s; {rec.rows} samples kept "
-                      f"in {rec.path}", file=sys.stderr)
-            elif code == EXIT_FAILED:
-                print(f"finger-sim: internal error at t = {t_reached:.6g} s ({info['error']}); "
-                      f"partial results in {out}", file=sys.stderr)
-    if not args.quiet:
-        print(f"{info['status']}: t = {info['t_reached_s']:.4g} s, {info['steps']} steps, {rec.rows} samples, "
-              f"{info['wall_time_s']:.2f} s wall -> {out}")
+    code, _, _ = run_to_dir(model, Path(args.out), args.t_end, {"scene": str(args.scene)}, inputs,
+                            quiet=args.quiet)
     return code
 
 
@@ -258,6 +136,15 @@ def build_parser(geometry: bool = True) -> argparse.ArgumentParser:
     r.add_argument("--out", required=True, help="output folder (created if needed)")
     r.add_argument("--t-end", type=_positive_float, default=None, help="simulated time, s (default: from the YAML)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+    r.add_argument("--protocol", default=None,
+                   help="finger protocol (flexion, rest, estimate-ligaments, ...; default flexion for a "
+                        "finger parameter file)")
+    r.add_argument("--overlay", action="append", default=[], metavar="FILE",
+                   help="YAML overlay merged over the finger parameters (repeatable)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="one parameter edit, e.g. ligaments.pip.pcl_dorsal.ulnar.enabled=false (repeatable)")
+    r.add_argument("--from", dest="from_dir", default=None, metavar="DIR",
+                   help="analyse the flexion run saved in DIR instead of simulating again")
     _add_verbose(r, top=False)
     r.set_defaults(func=cmd_run)
     v = sub.add_parser("validate", help="check YAML scene files and list every problem",
@@ -267,6 +154,8 @@ def build_parser(geometry: bool = True) -> argparse.ArgumentParser:
     v.add_argument("files", nargs="+", metavar="FILE", help="scene YAML file(s)")
     _add_verbose(v, top=False)
     v.set_defaults(func=cmd_validate)
+    from .viz.commands import add_subcommands as add_viz_subcommands
+    add_viz_subcommands(sub)      # animate, report
     if not geometry:
         # placeholders for the command list (importing the geometry tools takes ~0.5 s)
         for name, helptext in GEOMETRY_HELP.items():

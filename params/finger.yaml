@@ -12,9 +12,9 @@ mass_scale: 100         # quasi-static mass scaling (see finger_sim/finger/build
 # normal: smooth -- the P1->P2 direction on faceted, thin curved overlaps jitters sideways
 # (benchmarks/resolution.py); interpolated vertex normals give its smooth-surface limit.
 contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
-# position_tol: Newton stops once its update moves every body < 1e-6 mm / rad (6x faster than
-# the velocity test alone, same trajectory to 0.1 deg over the first 0.05 s)
-integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 1.0e-6}
+# position_tol: Newton stops once its update moves every body < 2e-5 mm / rad (0.02 N at K = 1000
+# N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6)
+integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver

@@ -14,7 +14,7 @@ import trimesh
 import yaml
 
 from finger_sim import __version__
-from finger_sim import cli
+from finger_sim import cli, runner  # noqa: F401
 from finger_sim.cli import main
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -181,10 +181,10 @@ def test_verbose_logging(tmp_path):
 
 def test_progress_bar_only_on_a_terminal(monkeypatch):
     monkeypatch.setattr(sys.stderr, "isatty", lambda: False, raising=False)
-    assert cli._progress_bar(False, 1.0)[0] is None
+    assert runner._progress_bar(False, 1.0)[0] is None
     monkeypatch.setattr(sys.stderr, "isatty", lambda: True, raising=False)
-    assert cli._progress_bar(True, 1.0)[0] is None          # --quiet
-    update, close = cli._progress_bar(False, 1.0)
+    assert runner._progress_bar(True, 1.0)[0] is None          # --quiet
+    update, close = runner._progress_bar(False, 1.0)
     assert callable(update)
     update(0.5, 1.0)
     close()

@@ -54,7 +54,7 @@ def _world(assembly, body, p):
 
 FINGER_KEYS = {"name", "kind", "meshes", "density", "mass_scale", "contact", "integrator", "limits",
                "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds",
-               "gravity", "protocols", "fdp_force"}
+               "gravity", "protocols", "fdp_force", "estimates"}
 ELEMENT_KEYS = {"type", "k", "eps_star", "enabled", "scale", "rest_length", "damping"}
 
 
@@ -126,7 +126,7 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
                 b_in = plate if el == "check_rein" else dist
                 pts = [{"body": prox, "point": lm.get(prox, o_name, where)},
                        {"body": b_in, "point": lm.get(b_in, i_name, where)}]
-                elements[f"{j}_{el}_{s}"] = _element(par, pts, where)
+                elements[f"{j}_{el}_{s}"] = _element(par, pts, where, _path_length(assembly, pts))
     orl = finger.get("orl") or {}
     for s in SIDES:
         if orl.get(s) is None:
@@ -135,7 +135,7 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
         pts = [{"body": "dp", "point": lm.get("dp", f"terminal_tendon_{s}", where)}]
         pts += [{"body": "mp", "point": lm.get("mp", f"orl_path_{k}_{s}", where)} for k in range(2, 10)]
         pts.append({"body": "pp", "point": lm.get("pp", f"orl_{s}", where)})
-        elements[f"orl_{s}"] = _element(orl[s], pts, where)
+        elements[f"orl_{s}"] = _element(orl[s], pts, where, _path_length(assembly, pts))
     fdp = finger.get("fdp")
     if fdp is not None:
         where = f"{source}: fdp"
@@ -165,7 +165,14 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     return scene
 
 
-def _element(par: dict, pts: list, where: str) -> dict:
+def _path_length(assembly, pts) -> float:
+    """Length (mm) of a path at the assembled pose (all body frames parallel to PP's)."""
+    import math
+    w = [_world(assembly, p["body"], p["point"]) for p in pts]
+    return sum(math.dist(a, b) for a, b in zip(w[:-1], w[1:]))
+
+
+def _element(par: dict, pts: list, where: str, length0: float | None = None) -> dict:
     if not isinstance(par, dict):
         raise SpecError([f"{where}: expected a mapping with k and eps_star"])
     bad = sorted(set(par) - ELEMENT_KEYS)
@@ -173,6 +180,15 @@ def _element(par: dict, pts: list, where: str) -> dict:
         raise SpecError([f"{where}.{k}: unknown key; expected one of {sorted(ELEMENT_KEYS)}" for k in bad])
     e = {"type": par.get("type", "ligament"), "points": pts, "stiffness": par.get("k"),
          "eps_star": par.get("eps_star"), "enabled": par.get("enabled", True), "scale": par.get("scale", 1.0)}
+    if e["type"] == "spring":
+        # a linear stand-in for the ligament (the estimation's start): F = K eps, i.e.
+        # k = K / l0 N/mm, tension only; K stays the ligament's (N)
+        l0 = float(par["rest_length"]) if isinstance(par.get("rest_length"), (int, float)) else length0
+        if not isinstance(par.get("k"), (int, float)) or not l0:
+            raise SpecError([f"{where}: type spring needs k (N) and a rest length"])
+        e["stiffness"] = float(par["k"]) / l0
+        e["tension_only"] = True
+        e.pop("eps_star")
     if "rest_length" in par:
         e["rest_length"] = par["rest_length"]
     if "damping" in par:
@@ -182,8 +198,14 @@ def _element(par: dict, pts: list, where: str) -> dict:
 
 def load_params(path: str | Path, overlays=(), sets=()) -> dict:
     """The finger parameter mapping of `path` with overlay files and --set edits applied."""
-    from .overlay import apply_edits
+    from .overlay import apply_edits, deep_merge
     data, _ = read_yaml(path)
+    est = data.get("estimates")
+    if est:
+        # the estimate-ligaments output (eps*, l0 per ligament), merged under any user edit
+        f = Path(path).parent / est
+        if f.exists():
+            data = deep_merge(data, read_yaml(f)[0])
     return apply_edits(data, overlays, sets)
 
 

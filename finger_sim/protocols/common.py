@@ -1,0 +1,129 @@
+"""What every finger protocol shares: the edited parameters, the compiled model, one
+simulation into a folder with the finger's measurement columns, and summary.json."""
+from __future__ import annotations
+
+import copy
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+
+from ..compile import compile_scene
+from ..finger.builder import build_scene, load_params
+from ..finger.measures import FingerMeasures
+from ..io import read_csv, write_json_atomic
+from ..runner import run_to_dir
+from ..spec import SpecError, validate_scene
+
+
+class Context:
+    """Command-line inputs of a protocol run."""
+
+    def __init__(self, params_path, out, overlays=(), sets=(), from_dir=None, quiet=True, t_end=None):
+        self.params_path = Path(params_path)
+        self.out = Path(out)
+        self.overlays = list(overlays or [])
+        self.sets = list(sets or [])
+        self.from_dir = Path(from_dir) if from_dir else None
+        self.quiet = quiet
+        self.t_end = t_end
+        self.params = load_params(self.params_path, self.overlays, self.sets)
+
+    def protocol_options(self, name: str) -> dict:
+        """params['protocols'][name] (YAML-configurable protocol settings)."""
+        return dict((self.params.get("protocols") or {}).get(name) or {})
+
+
+def compile_params(params: dict, source: str, base_dir: Path):
+    scene = build_scene(params, source, base_dir)
+    spec = validate_scene(scene, source, base_dir=base_dir)
+    return compile_scene(spec, meta={"source": source}), spec
+
+
+def simulate(ctx: Context, params: dict, out: Path, t_end: float, stop=None, info=None, name="run"):
+    """Compile `params`, run to t_end into `out` (timeseries.csv + run.json). Returns
+    (exit code, data columns, run info, model)."""
+    model, spec = compile_params(params, str(ctx.params_path), ctx.params_path.parent)
+    meshes = sorted({b["mesh"]["file"] for b in spec["bodies"].values() if "file" in b["mesh"]})
+    base = {"scene": str(ctx.params_path), "overlays": [str(p) for p in ctx.overlays], "sets": ctx.sets,
+            "protocol_run": name, **(info or {})}
+    code, info, sim = run_to_dir(model, out, t_end, base, [str(ctx.params_path)] + ctx.overlays + meshes,
+                                 quiet=ctx.quiet, extra=FingerMeasures(model), stop=stop)
+    (out / "params_used.yaml").write_text(_yaml_dump(params))
+    data = read_csv(out / "timeseries.csv")
+    return code, data, info, model
+
+
+def _yaml_dump(d) -> str:
+    import yaml
+    return yaml.safe_dump(json.loads(json.dumps(d, default=float)), sort_keys=False)
+
+
+def flexion_settings(params: dict, opts: dict) -> tuple[dict, float]:
+    """Params with the FDP displacement ramp of the flexion protocol, and its end time."""
+    p = copy.deepcopy(params)
+    drive = dict(p.get("drive") or {})
+    ramp = dict(drive.get("ramp") or {})
+    ramp.setdefault("rate", 10.0)
+    ramp.setdefault("start_time", 0.1)
+    if "rate" in opts:
+        ramp["rate"] = float(opts["rate"])
+    if "end" in opts:
+        ramp["end"] = float(opts["end"])
+    ramp.setdefault("end", 20.0)
+    p["drive"] = {"ramp": ramp}
+    t_end = ramp["start_time"] + (ramp["end"] - ramp.get("start", 0.0)) / ramp["rate"]
+    return p, t_end
+
+
+def full_flexion_stop(max_force):
+    """Stop once the FDP force passes max_force (N): the bones and ligaments have stopped
+    the motion (PROTOCOLS.md: full flexion is where contact and ligaments stop it)."""
+    def stop(sim):
+        m = sim.m
+        e = m.elem_names.index("fdp")
+        if sim.ev.elem_tension[e] > max_force:
+            return f"full flexion: FDP force {sim.ev.elem_tension[e]:.3g} N > {max_force:g} N"
+        return None
+    return stop
+
+
+def _clean(v):
+    if isinstance(v, dict):
+        return {k: _clean(x) for k, x in v.items()}
+    if isinstance(v, (list, tuple)):
+        return [_clean(x) for x in v]
+    if isinstance(v, (float, np.floating)) and not np.isfinite(v):
+        return None                 # JSON has no NaN: "not reached" is null
+    return v
+
+
+def write_summary(out: Path, summary: dict):
+    write_json_atomic(Path(out) / "summary.json", _clean(summary))
+
+
+def print_table(rows, cols, fmt=None):
+    fmt = fmt or {}
+    w = [max(len(c), 10) for c in cols]
+    print("  ".join(c.rjust(x) for c, x in zip(cols, w)))
+    for r in rows:
+        print("  ".join((fmt.get(c, "{:.4g}").format(r[c]) if isinstance(r[c], (float, np.floating))
+                         else str(r[c])).rjust(x) for c, x in zip(cols, w)))
+
+
+def interp_at(x, y, x0):
+    """y at x = x0 on a monotone stretch of x (nan outside)."""
+    x = np.asarray(x)
+    y = np.asarray(y)
+    if len(x) < 2 or x0 < np.nanmin(x) or x0 > np.nanmax(x):
+        return float("nan")
+    k = int(np.argmax(x >= x0))
+    if k == 0:
+        return float(y[0])
+    a = (x0 - x[k - 1]) / (x[k] - x[k - 1]) if x[k] != x[k - 1] else 0.0
+    return float(y[k - 1] + a * (y[k] - y[k - 1]))
+
+
+def now() -> float:
+    return time.perf_counter()

@@ -1,0 +1,171 @@
+"""P13 estimate-ligaments: the mechanostat iteration of MODEL.md section 3.
+
+Assumption: every ligament's strain is eps*/4 at the joint's resting angle and 5 eps*/4
+at its longest over the range of motion. From the lengths l_rest and l_max of a flexion
+run:
+    eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
+Iteration 0 runs the flexion with every ligament a tension-only linear spring
+(k = K / l0, the law's slope beyond its toe); each further iteration runs it with the
+Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
+every ligament or max_iter is reached. K stays as given.
+Resting angles (documented choice): PIP 30 deg (MODEL.md section 7); DIP 15 deg (the
+resting DIP of a relaxed finger is about half the PIP's). PIP ligaments and the ORL are
+measured at the sample where PIP = 30 deg, DIP ligaments where DIP = 15 deg; when the
+run does not reach that angle, its nearest sample is used and a warning is printed.
+Output: DIR/estimated_ligaments.yaml, an overlay of eps_star and rest_length per
+ligament that params/finger.yaml picks up through its `estimates:` key once copied
+next to it (or written there with protocols.estimate-ligaments.write), and
+DIR/estimation.csv with every iteration.
+"""
+from __future__ import annotations
+
+import copy
+import csv
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from ..forces.ligament import estimate_parameters
+from .common import Context, print_table, write_summary
+from .flexion import run_flexion
+
+REST_DEG = {"pip": 30.0, "dip": 15.0}
+
+
+def ligament_names(params: dict):
+    """[(element name, ('ligaments', joint, element, side) or ('orl', side), joint of its rest angle)]."""
+    out = []
+    for j, els in (params.get("ligaments") or {}).items():
+        for el, sides in (els or {}).items():
+            for s, par in (sides or {}).items():
+                if par is not None and par.get("enabled", True):
+                    out.append((f"{j}_{el}_{s}", ("ligaments", j, el, s), j))
+    for s, par in (params.get("orl") or {}).items():
+        if par is not None and par.get("enabled", True):
+            out.append((f"orl_{s}", ("orl", s), "pip"))
+    return out
+
+
+def _entry(params, key):
+    d = params
+    for k in key:
+        d = d[k]
+    return d
+
+
+def rest_lengths(data, joint_deg=REST_DEG):
+    """Row index of the rest pose per joint (nearest sample to the resting angle)."""
+    rows, warn = {}, []
+    for j, a in joint_deg.items():
+        ang = data[f"{j}_flexion_deg"]
+        k = int(np.argmin(np.abs(ang - a)))
+        if abs(ang[k] - a) > 2.0:
+            warn.append(f"{j.upper()} never reached its resting angle {a:g} deg (closest {ang[k]:.1f} deg)")
+        rows[j] = k
+    return rows, warn
+
+
+def estimate_from_run(data, names):
+    rows, warn = rest_lengths(data)
+    est = {}
+    for name, _, j in names:
+        L = data[f"{name}_length_mm"]
+        l_rest, l_max = float(L[rows[j]]), float(np.max(L))
+        if l_max <= l_rest * (1 + 1e-9):
+            warn.append(f"{name}: never longer than at rest (l_max {l_max:.4f} <= l_rest {l_rest:.4f} mm); "
+                        "kept its eps*")
+            est[name] = (l_rest, l_max, None, None)
+            continue
+        eps, l0 = estimate_parameters(l_rest, l_max)
+        est[name] = (l_rest, l_max, float(eps), float(l0))
+    return est, warn
+
+
+def apply_estimates(params, names, est, linear=False):
+    p = copy.deepcopy(params)
+    for name, key, _ in names:
+        e = _entry(p, key)
+        l_rest, l_max, eps, l0 = est.get(name, (None, None, None, None))
+        if eps is not None:
+            e["eps_star"], e["rest_length"] = eps, l0
+        elif l_rest is not None:
+            e["rest_length"] = 4.0 * l_rest / (float(e["eps_star"]) + 4.0)
+        if linear:
+            # the Decraemer law beyond its toe has slope K / l0 (N/mm): the linear start
+            e["type"] = "spring"
+        else:
+            e.pop("type", None)
+    return p
+
+
+def protocol(ctx: Context) -> int:
+    opts = ctx.protocol_options("estimate-ligaments")
+    tol = float(opts.get("tol", 1e-3))
+    max_iter = int(opts.get("max_iter", 8))
+    names = ligament_names(ctx.params)
+    ref = {n: float(_entry(ctx.params, key)["eps_star"]) for n, key, _ in names}
+    params = copy.deepcopy(ctx.params)
+    for _, key, _ in names:
+        _entry(params, key)["type"] = "spring"
+        _entry(params, key).pop("rest_length", None)    # iteration 0: lengths at the assembled pose
+    history, prev, code, warn = [], None, 0, []
+    converged = False
+    for it in range(max_iter + 1):
+        code, data, info, _ = run_flexion(ctx, out=ctx.out / f"iteration_{it}", params=params,
+                                          name=f"estimate-ligaments iteration {it}")
+        if code != 0 or len(data["t_s"]) < 3:
+            print(f"estimate-ligaments: flexion run of iteration {it} ended with {info.get('status')}")
+            break
+        est, warn = estimate_from_run(data, names)
+        for n, (lr, lm, e, l0) in est.items():
+            history.append({"iteration": it, "ligament": n, "l_rest_mm": lr, "l_max_mm": lm,
+                            "eps_star": e if e is not None else float("nan"),
+                            "l0_mm": l0 if l0 is not None else float("nan")})
+        if prev is not None:
+            change = max(max(abs(e - prev[n][2]) / max(abs(prev[n][2]), 1e-12),
+                             abs(l0 - prev[n][3]) / prev[n][3])
+                         for n, (_, _, e, l0) in est.items() if e is not None and prev[n][2] is not None)
+            print(f"iteration {it}: largest relative change of eps* or l0: {change:.2e}")
+            if change < tol:
+                converged = True
+        prev = est
+        params = apply_estimates(ctx.params, names, est, linear=False)
+        if converged:
+            break
+    out = ctx.out
+    with open(out / "estimation.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=["iteration", "ligament", "l_rest_mm", "l_max_mm", "eps_star", "l0_mm"])
+        w.writeheader()
+        w.writerows(history)
+    if prev is None:
+        return code or 1
+    overlay = {"ligaments": {}, "orl": {}}
+    rows = []
+    for name, key, _ in names:
+        lr, lm, e, l0 = prev[name]
+        e = e if e is not None else ref[name]
+        l0 = l0 if l0 is not None else 4.0 * lr / (e + 4.0)
+        d = overlay
+        for k in key[:-1]:
+            d = d.setdefault(k, {})
+        d[key[-1]] = {"eps_star": round(e, 6), "rest_length": round(l0, 6)}
+        its = sum(1 for h in history if h["ligament"] == name)
+        rows.append({"ligament": name, "l_rest_mm": lr, "l_max_mm": lm, "eps_star_pct": 100 * e,
+                     "reference_pct": 100 * ref[name], "l0_mm": l0, "iterations": its})
+    if not overlay["orl"]:
+        overlay.pop("orl")
+    text = ("# estimated by finger-sim --protocol estimate-ligaments (MODEL.md section 3)\n"
+            f"# converged: {converged} (tol {tol:g})\n" + yaml.safe_dump(overlay, sort_keys=False))
+    (out / "estimated_ligaments.yaml").write_text(text)
+    if opts.get("write"):
+        target = Path(opts["write"])
+        target.write_text(text)
+        print(f"wrote {target}")
+    print_table(rows, ["ligament", "l_rest_mm", "l_max_mm", "eps_star_pct", "reference_pct", "l0_mm", "iterations"])
+    for w_ in warn:
+        print("warning:", w_)
+    write_summary(out, {"converged": converged, "iterations": len({h["iteration"] for h in history}),
+                        "tolerance": tol, "ligaments": {r["ligament"]: {k: r[k] for k in r if k != "ligament"}
+                                                        for r in rows}, "warnings": warn})
+    return code if converged else (code or 0)
