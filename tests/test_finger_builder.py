@@ -56,7 +56,7 @@ def test_bones_start_seated_without_overlap(model):
     from finger_sim.simulate import Simulation
     sim = Simulation(model)
     assert np.all(sim.ev.pair_depth == 0.0)
-    assert np.all(sim.ev.elem_tension == 0.0)
+    assert np.all(np.abs(sim.ev.elem_tension) < 1e-12)   # rest lengths = the assembled lengths
 
 
 def test_unknown_landmark_is_a_clear_error(tmp_path):

@@ -53,7 +53,13 @@ def test_cut_ligament_by_set_and_by_overlay(tmp_path):
 
 def test_weld_and_contact_edits():
     scene = load_finger(PARAMS, sets=["welds.dip.angle=30", "contact.stiffness=2000"])
-    assert scene["joints"]["dip_weld"]["type"] == "weld" and scene["joints"]["dip_weld"]["angle"] == 30
+    assert scene["joints"]["dip_weld"]["type"] == "weld"
+    # the bones start posed at the weld angle: DP turned 30 deg about -z relative to MP
+    from finger_sim.finger.measures import joint_angles
+    from finger_sim.quat import quat_to_mat
+    b = scene["bodies"]
+    f, a, r = joint_angles(quat_to_mat(np.array(b["mp"]["quaternion"])), quat_to_mat(np.array(b["dp"]["quaternion"])))
+    assert (f, a, r) == pytest.approx((30.0, 0.0, 0.0), abs=1e-9)
     assert all(c["stiffness"] == 2000 for c in scene["contacts"])
 
 

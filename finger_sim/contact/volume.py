@@ -46,11 +46,13 @@ def _tri_box(ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(cache=True)
-def _seg_tri(p, q, a, b, c):
-    """Segment p->q against triangle abc. Returns (hit, s, x, y, z) with s the segment parameter."""
-    dx, dy, dz = q[0] - p[0], q[1] - p[1], q[2] - p[2]
-    e1x, e1y, e1z = b[0] - a[0], b[1] - a[1], b[2] - a[2]
-    e2x, e2y, e2z = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+def _seg_tri(px, py, pz, qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
+    """Segment p->q against triangle abc. Returns (hit, s, x, y, z) with s the segment parameter.
+
+    Scalars in and out: array views here cost reference counting in the hot loop."""
+    dx, dy, dz = qx - px, qy - py, qz - pz
+    e1x, e1y, e1z = bx - ax, by - ay, bz - az
+    e2x, e2y, e2z = cx - ax, cy - ay, cz - az
     hx = dy * e2z - dz * e2y
     hy = dz * e2x - dx * e2z
     hz = dx * e2y - dy * e2x
@@ -60,61 +62,98 @@ def _seg_tri(p, q, a, b, c):
     if abs(det) <= 1e-14 * scale:
         return False, 0.0, 0.0, 0.0, 0.0
     inv = 1.0 / det
-    sx, sy, sz = p[0] - a[0], p[1] - a[1], p[2] - a[2]
+    sx, sy, sz = px - ax, py - ay, pz - az
     u = (sx * hx + sy * hy + sz * hz) * inv
     if u < 0.0 or u > 1.0:
         return False, 0.0, 0.0, 0.0, 0.0
-    qx = sy * e1z - sz * e1y
-    qy = sz * e1x - sx * e1z
-    qz = sx * e1y - sy * e1x
-    v = (dx * qx + dy * qy + dz * qz) * inv
+    qqx = sy * e1z - sz * e1y
+    qqy = sz * e1x - sx * e1z
+    qqz = sx * e1y - sy * e1x
+    v = (dx * qqx + dy * qqy + dz * qqz) * inv
     if v < 0.0 or u + v > 1.0:
         return False, 0.0, 0.0, 0.0, 0.0
-    s = (e2x * qx + e2y * qy + e2z * qz) * inv
+    s = (e2x * qqx + e2y * qqy + e2z * qqz) * inv
     if s < 0.0 or s > 1.0:
         return False, 0.0, 0.0, 0.0, 0.0
-    return True, s, p[0] + s * dx, p[1] + s * dy, p[2] + s * dz
+    return True, s, px + s * dx, py + s * dy, pz + s * dz
 
 
 @njit(cache=True)
-def _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t, cb, ub, Rm, Ab, T):
-    """Separating-axis test of box A (A frame) and box B (B frame, placed by R, t).
+def _obb_disjoint(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22,
+                  u00, u01, u02, u10, u11, u12, u20, u21, u22, ha0, ha1, ha2, hb0, hb1, hb2):
+    """True if box A (axes a, half extents ha) and box B (axes u, half extents hb, centre
+    offset d from A's centre; all in A's frame) have a separating axis.
 
-    Ericson, Real-Time Collision Detection 4.4.1: 15 candidate axes.
+    Ericson, Real-Time Collision Detection 4.4.1: 15 candidate axes, the thin (normal)
+    axes of both boxes first, as conforming surfaces mostly separate along them.
+    Scalar arguments only: numba reference-counts array arguments on every call, which
+    cost more than the test itself.
     """
-    # B's centre and axes in A's frame (cb, ub, Rm, Ab, T are scratch)
-    for i in range(3):
-        cb[i] = R[i, 0] * ocB[ib, 0] + R[i, 1] * ocB[ib, 1] + R[i, 2] * ocB[ib, 2] + t[i]
-    for j in range(3):
-        for i in range(3):
-            ub[j, i] = R[i, 0] * oaB[ib, j, 0] + R[i, 1] * oaB[ib, j, 1] + R[i, 2] * oaB[ib, j, 2]
-    for i in range(3):
-        for j in range(3):
-            Rm[i, j] = oaA[ia, i, 0] * ub[j, 0] + oaA[ia, i, 1] * ub[j, 1] + oaA[ia, i, 2] * ub[j, 2]
-            Ab[i, j] = abs(Rm[i, j]) + 1e-12
-    d0 = cb[0] - ocA[ia, 0]
-    d1 = cb[1] - ocA[ia, 1]
-    d2 = cb[2] - ocA[ia, 2]
-    for i in range(3):
-        T[i] = d0 * oaA[ia, i, 0] + d1 * oaA[ia, i, 1] + d2 * oaA[ia, i, 2]
-    for i in range(3):
-        if abs(T[i]) > ohA[ia, i] + ohB[ib, 0] * Ab[i, 0] + ohB[ib, 1] * Ab[i, 1] + ohB[ib, 2] * Ab[i, 2]:
-            return False
-    for j in range(3):
-        if abs(T[0] * Rm[0, j] + T[1] * Rm[1, j] + T[2] * Rm[2, j]) > \
-                ohA[ia, 0] * Ab[0, j] + ohA[ia, 1] * Ab[1, j] + ohA[ia, 2] * Ab[2, j] + ohB[ib, j]:
-            return False
-    for i in range(3):
-        i1 = (i + 1) % 3
-        i2 = (i + 2) % 3
-        for j in range(3):
-            j1 = (j + 1) % 3
-            j2 = (j + 2) % 3
-            ra = ohA[ia, i1] * Ab[i2, j] + ohA[ia, i2] * Ab[i1, j]
-            rb = ohB[ib, j1] * Ab[i, j2] + ohB[ib, j2] * Ab[i, j1]
-            if abs(T[i2] * Rm[i1, j] - T[i1] * Rm[i2, j]) > ra + rb:
-                return False
-    return True
+    t0 = d0 * a00 + d1 * a01 + d2 * a02
+    t1 = d0 * a10 + d1 * a11 + d2 * a12
+    t2 = d0 * a20 + d1 * a21 + d2 * a22
+    r20 = a20 * u00 + a21 * u01 + a22 * u02
+    b20 = abs(r20) + 1e-12
+    r21 = a20 * u10 + a21 * u11 + a22 * u12
+    b21 = abs(r21) + 1e-12
+    r22 = a20 * u20 + a21 * u21 + a22 * u22
+    b22 = abs(r22) + 1e-12
+    if abs(t2) > ha2 + hb0 * b20 + hb1 * b21 + hb2 * b22:
+        return True
+    r02 = a00 * u20 + a01 * u21 + a02 * u22
+    b02 = abs(r02) + 1e-12
+    r12 = a10 * u20 + a11 * u21 + a12 * u22
+    b12 = abs(r12) + 1e-12
+    if abs(t0 * r02 + t1 * r12 + t2 * r22) > \
+            ha0 * b02 + ha1 * b12 + ha2 * b22 + hb2:
+        return True
+    r00 = a00 * u00 + a01 * u01 + a02 * u02
+    b00 = abs(r00) + 1e-12
+    r01 = a00 * u10 + a01 * u11 + a02 * u12
+    b01 = abs(r01) + 1e-12
+    if abs(t0) > ha0 + hb0 * b00 + hb1 * b01 + hb2 * b02:
+        return True
+    r10 = a10 * u00 + a11 * u01 + a12 * u02
+    b10 = abs(r10) + 1e-12
+    r11 = a10 * u10 + a11 * u11 + a12 * u12
+    b11 = abs(r11) + 1e-12
+    if abs(t1) > ha1 + hb0 * b10 + hb1 * b11 + hb2 * b12:
+        return True
+    if abs(t0 * r00 + t1 * r10 + t2 * r20) > \
+            ha0 * b00 + ha1 * b10 + ha2 * b20 + hb0:
+        return True
+    if abs(t0 * r01 + t1 * r11 + t2 * r21) > \
+            ha0 * b01 + ha1 * b11 + ha2 * b21 + hb1:
+        return True
+    if abs(t2 * r10 - t1 * r20) > \
+            (ha1 * b20 + ha2 * b10) + (hb1 * b02 + hb2 * b01):
+        return True
+    if abs(t2 * r11 - t1 * r21) > \
+            (ha1 * b21 + ha2 * b11) + (hb2 * b00 + hb0 * b02):
+        return True
+    if abs(t2 * r12 - t1 * r22) > \
+            (ha1 * b22 + ha2 * b12) + (hb0 * b01 + hb1 * b00):
+        return True
+    if abs(t0 * r20 - t2 * r00) > \
+            (ha2 * b00 + ha0 * b20) + (hb1 * b12 + hb2 * b11):
+        return True
+    if abs(t0 * r21 - t2 * r01) > \
+            (ha2 * b01 + ha0 * b21) + (hb2 * b10 + hb0 * b12):
+        return True
+    if abs(t0 * r22 - t2 * r02) > \
+            (ha2 * b02 + ha0 * b22) + (hb0 * b11 + hb1 * b10):
+        return True
+    if abs(t1 * r00 - t0 * r10) > \
+            (ha0 * b10 + ha1 * b00) + (hb1 * b22 + hb2 * b21):
+        return True
+    if abs(t1 * r01 - t0 * r11) > \
+            (ha0 * b11 + ha1 * b01) + (hb2 * b20 + hb0 * b22):
+        return True
+    if abs(t1 * r02 - t0 * r12) > \
+            (ha0 * b12 + ha1 * b02) + (hb0 * b21 + hb1 * b20):
+        return True
+    return False
+
 
 
 @njit(cache=True)
@@ -174,32 +213,15 @@ def _union(parent, i, j):
             parent[ri] = rj
 
 
-@njit(cache=True, inline="always")
-def _vb_fill(vb_cache, vb_stamp, vertB, R, t, k):
-    if vb_stamp[k] == 0:
-        x, y, z = vertB[k, 0], vertB[k, 1], vertB[k, 2]
-        for i in range(3):
-            vb_cache[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
-        vb_stamp[k] = 1
-
-
 @njit(cache=True)
-def _vb(vb_cache, vb_stamp, vertB, R, t, k):
-    """Vertex k of B in A's frame (a view), transformed once per call."""
-    _vb_fill(vb_cache, vb_stamp, vertB, R, t, k)
-    return vb_cache[k]
-
-
-@njit(cache=True)
-def _record(cr_key, cr_s, cr_exit, k, mesh, pi, qi, nv, s, leaving):
-    """Store a crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction."""
+def _record(mesh, pi, qi, nv, s, leaving):
+    """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
         lo, hi, sl, ex = pi, qi, s, leaving
     else:
         lo, hi, sl, ex = qi, pi, 1.0 - s, not leaving
-    cr_key[k] = (mesh * nv + lo) * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
-    cr_s[k] = sl
-    cr_exit[k] = 1 if ex else 0
+    key = (mesh * nv + lo) * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
+    return key, sl, 1 if ex else 0
 
 
 @njit(cache=True)
@@ -209,14 +231,18 @@ def _has_key(sorted_keys, key):
 
 
 @njit(cache=True)
-def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB):
+def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB, seedA, seedB):
     """Inside/outside of edge ends from the first and last crossing along each edge.
 
     An edge may cross the other surface more than once (a long edge over a small
     bump); its ends are classified by the crossing nearest to each of them.
+    Every classified vertex goes to seedA / seedB (with repeats), so nothing later
+    has to scan all vertices. Returns (argsort of cr_key, n seeds A, n seeds B).
     """
     order = np.argsort(cr_key)
     n = order.shape[0]
+    nsa = 0
+    nsb = 0
     i = 0
     while i < n:
         key = cr_key[order[i]]
@@ -234,26 +260,36 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB):
             lo = (key // nvA) % nvA
             hi = key % nvA
             st = stateA
+            seedA[nsa] = lo
+            seedA[nsa + 1] = hi
+            nsa += 2
         else:
             kk = -key - 1
             lo = kk // nvB
             hi = kk % nvB
             st = stateB
+            seedB[nsb] = lo
+            seedB[nsb + 1] = hi
+            nsb += 2
         st[lo] = 1 if cr_exit[kmin] == 1 else 2
         st[hi] = 2 if cr_exit[kmax] == 1 else 1
         i = j
+    return order, nsa, nsb
 
 
 @njit(cache=True)
-def _flood_inside(state, vv_adr, vv_idx, limit):
-    """Spread state 1 (inside) to unknown (0) neighbours. Returns count, or -1 past limit."""
-    nv = state.shape[0]
-    queue = np.empty(nv, np.int64)
+def _flood_inside(state, vv_adr, vv_idx, limit, seeds, nseed, queue):
+    """Spread state 1 (inside) from the seeds to unknown (0) neighbours. The inside
+    vertices end up in queue[:count]. Returns count, or -1 past limit."""
     nq = 0
-    for i in range(nv):
+    for s in range(nseed):
+        i = seeds[s]
         if state[i] == 1:
+            state[i] = 3          # queued once, however often it was seeded
             queue[nq] = i
             nq += 1
+    for s in range(nq):
+        state[queue[s]] = 1
     head = 0
     while head < nq:
         v = queue[head]
@@ -317,47 +353,39 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 
 @njit(cache=True)
-def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
-    """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
-
-    R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
-    overwritten. diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
-    triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
-    Returns (number of pieces, status).
-    """
+def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
+             cr_key, cr_s, cr_exit, cr_pair, cr_other):
+    """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
+    edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
+    crossing-point and edge-crossing buffers (capacity `cap` = their length).
+    Returns (npair, nx, ncr, node pairs visited, leaf pairs, status)."""
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
     nvA = vA.shape[0]
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
     nfB = fB.shape[0]
+    cap = pair_a.shape[0]
     status = STATUS_OK
-    vb = np.empty((nvB, 3))
-    vb_stamp = np.zeros(nvB, np.int8)
-    stateA = np.zeros(nvA, np.int8)   # 0 unknown, 1 inside B, 2 outside B
-    stateB = np.zeros(nvB, np.int8)   # 0 unknown, 1 inside A, 2 outside A
-    cap = 4 * (nfA + nfB) + 64
-    pair_a = np.empty(cap, np.int64)
-    pair_b = np.empty(cap, np.int64)
     npair = 0
-    xpt = np.empty((cap, 3))          # crossing points, A frame
-    xpt_pair = np.empty(cap, np.int64)  # the triangle pair of that crossing
     nx = 0
-    cr_key = np.empty(cap, np.int64)   # edge crossings: (mesh, lo vertex, hi vertex) key
-    cr_s = np.empty(cap)               # position along lo -> hi
-    cr_exit = np.empty(cap, np.int8)   # 1 if moving lo -> hi leaves the other solid here
-    cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
-    cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     ncr = 0
-    # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
-    s_cb = np.empty(3)
-    s_ub = np.empty((3, 3))
-    s_Rm = np.empty((3, 3))
-    s_Ab = np.empty((3, 3))
-    s_T = np.empty(3)
+    # B's boxes and triangles in A's frame, computed on first use (each is visited many
+    # times; the stamps keep the per-call cost proportional to what the descent touches).
+    # Triangle data is indexed by slot in tri_order, so a leaf's entries are contiguous.
+    nnB = ocB.shape[0]
+    bc = np.empty((nnB, 3))
+    bu = np.empty((nnB, 3, 3))
+    bstamp = np.zeros(nnB, np.int8)
+    tbox = np.empty((nfB, 6))
+    tnrm = np.empty((nfB, 3))
+    tstamp = np.zeros(nfB, np.int8)
+    abox = np.empty((nfA, 6))
+    astamp = np.zeros(nfA, np.int8)
     nvisit = 0
     nleaf = 0
     stack = np.empty((4096, 2), np.int64)
+    tv = np.empty((6, 3))             # corners of the triangle pair under test
     stack[0, 0] = 0
     stack[0, 1] = 0
     ns = 1
@@ -366,95 +394,131 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
         ia = stack[ns, 0]
         ib = stack[ns, 1]
         nvisit += 1
-        if not _obb_overlap(ocA, oaA, ohA, ia, ocB, oaB, ohB, ib, R, t,
-                            s_cb, s_ub, s_Rm, s_Ab, s_T):
+        if bstamp[ib] == 0:
+            for i in range(3):
+                bc[ib, i] = R[i, 0] * ocB[ib, 0] + R[i, 1] * ocB[ib, 1] + R[i, 2] * ocB[ib, 2] + t[i]
+            for j in range(3):
+                for i in range(3):
+                    bu[ib, j, i] = R[i, 0] * oaB[ib, j, 0] + R[i, 1] * oaB[ib, j, 1] + R[i, 2] * oaB[ib, j, 2]
+            bstamp[ib] = 1
+        if _obb_disjoint(bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
+                         oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
+                         oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
+                         bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
+                         bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
+                         ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2]):
             continue
         leafA = cA[ia] > 0
         leafB = cB[ib] > 0
         if leafA and leafB:
             nleaf += 1
-            for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf vertices into A's frame
-                for e in range(3):
-                    _vb_fill(vb, vb_stamp, vBb, R, t, fB[oB[kb], e])
+            for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf triangles into A's frame
+                tb = oB[kb]
+                if tstamp[kb] == 0:
+                    j0 = fB[tb, 0]
+                    j1 = fB[tb, 1]
+                    j2 = fB[tb, 2]
+                    for e in range(3):   # (written out: a helper taking arrays costs refcounts)
+                        k = fB[tb, e]
+                        if vb_stamp[k] == 0:
+                            x, y, z = vBb[k, 0], vBb[k, 1], vBb[k, 2]
+                            for i in range(3):
+                                vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
+                            vb_stamp[k] = 1
+                    (tbox[kb, 0], tbox[kb, 1], tbox[kb, 2],
+                     tbox[kb, 3], tbox[kb, 4], tbox[kb, 5]) = _tri_box(
+                        vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
+                        vb[j2, 0], vb[j2, 1], vb[j2, 2])
+                    for i in range(3):
+                        tnrm[kb, i] = R[i, 0] * nBb[tb, 0] + R[i, 1] * nBb[tb, 1] + R[i, 2] * nBb[tb, 2]
+                    tstamp[kb] = 1
             for ka in range(sA[ia], sA[ia] + cA[ia]):
                 ta = oA[ka]
                 i0 = fA[ta, 0]
                 i1 = fA[ta, 1]
                 i2 = fA[ta, 2]
-                amn0, amn1, amn2, amx0, amx1, amx2 = _tri_box(
-                    vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
-                    vA[i2, 0], vA[i2, 1], vA[i2, 2])
+                if astamp[ka] == 0:
+                    (abox[ka, 0], abox[ka, 1], abox[ka, 2],
+                     abox[ka, 3], abox[ka, 4], abox[ka, 5]) = _tri_box(
+                        vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+                        vA[i2, 0], vA[i2, 1], vA[i2, 2])
+                    astamp[ka] = 1
+                amn0, amn1, amn2 = abox[ka, 0], abox[ka, 1], abox[ka, 2]
+                amx0, amx1, amx2 = abox[ka, 3], abox[ka, 4], abox[ka, 5]
                 for kb in range(sB[ib], sB[ib] + cB[ib]):
                     tb = oB[kb]
+                    if (amn0 > tbox[kb, 3] or tbox[kb, 0] > amx0 or amn1 > tbox[kb, 4] or
+                            tbox[kb, 1] > amx1 or amn2 > tbox[kb, 5] or tbox[kb, 2] > amx2):
+                        continue
                     j0 = fB[tb, 0]
                     j1 = fB[tb, 1]
                     j2 = fB[tb, 2]
-                    bmn0, bmn1, bmn2, bmx0, bmx1, bmx2 = _tri_box(
-                        vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
-                        vb[j2, 0], vb[j2, 1], vb[j2, 2])
-                    if (amn0 > bmx0 or bmn0 > amx0 or amn1 > bmx1 or bmn1 > amx1 or
-                            amn2 > bmx2 or bmn2 > amx2):
-                        continue
-                    a0 = vA[i0]
-                    a1 = vA[i1]
-                    a2 = vA[i2]
-                    b0 = vb[j0]
-                    b1 = vb[j1]
-                    b2 = vb[j2]
-                    nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
-                    nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
-                    nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
+                    ax0, ay0, az0 = vA[i0, 0], vA[i0, 1], vA[i0, 2]
+                    ax1, ay1, az1 = vA[i1, 0], vA[i1, 1], vA[i1, 2]
+                    ax2, ay2, az2 = vA[i2, 0], vA[i2, 1], vA[i2, 2]
+                    bx0, by0, bz0 = vb[j0, 0], vb[j0, 1], vb[j0, 2]
+                    bx1, by1, bz1 = vb[j1, 0], vb[j1, 1], vb[j1, 2]
+                    bx2, by2, bz2 = vb[j2, 0], vb[j2, 1], vb[j2, 2]
+                    nb0 = tnrm[kb, 0]
+                    nb1 = tnrm[kb, 1]
+                    nb2 = tnrm[kb, 2]
                     # plane rejection (Moller 1997): a triangle wholly on one side of the
                     # other's plane cannot cross it
                     na0 = nA[ta, 0]
                     na1 = nA[ta, 1]
                     na2 = nA[ta, 2]
-                    da0 = (b0[0] - a0[0]) * na0 + (b0[1] - a0[1]) * na1 + (b0[2] - a0[2]) * na2
-                    da1 = (b1[0] - a0[0]) * na0 + (b1[1] - a0[1]) * na1 + (b1[2] - a0[2]) * na2
-                    da2 = (b2[0] - a0[0]) * na0 + (b2[1] - a0[1]) * na1 + (b2[2] - a0[2]) * na2
+                    da0 = (bx0 - ax0) * na0 + (by0 - ay0) * na1 + (bz0 - az0) * na2
+                    da1 = (bx1 - ax0) * na0 + (by1 - ay0) * na1 + (bz1 - az0) * na2
+                    da2 = (bx2 - ax0) * na0 + (by2 - ay0) * na1 + (bz2 - az0) * na2
                     if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
                         continue
-                    db0 = (a0[0] - b0[0]) * nb0 + (a0[1] - b0[1]) * nb1 + (a0[2] - b0[2]) * nb2
-                    db1 = (a1[0] - b0[0]) * nb0 + (a1[1] - b0[1]) * nb1 + (a1[2] - b0[2]) * nb2
-                    db2 = (a2[0] - b0[0]) * nb0 + (a2[1] - b0[1]) * nb1 + (a2[2] - b0[2]) * nb2
+                    db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
+                    db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
+                    db2 = (ax2 - bx0) * nb0 + (ay2 - by0) * nb1 + (az2 - bz0) * nb2
                     if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
                         continue
+                    # edges of A's triangle through B's triangle, then B's through A's;
+                    # corners go through `tv` (scalars, no array views in this loop)
+                    tv[0, 0], tv[0, 1], tv[0, 2] = ax0, ay0, az0
+                    tv[1, 0], tv[1, 1], tv[1, 2] = ax1, ay1, az1
+                    tv[2, 0], tv[2, 1], tv[2, 2] = ax2, ay2, az2
+                    tv[3, 0], tv[3, 1], tv[3, 2] = bx0, by0, bz0
+                    tv[4, 0], tv[4, 1], tv[4, 2] = bx1, by1, bz1
+                    tv[5, 0], tv[5, 1], tv[5, 2] = bx2, by2, bz2
                     crossed = False
-                    # edges of A's triangle through B's triangle
-                    for e in range(3):
-                        pi = fA[ta, e]
-                        qi = fA[ta, (e + 1) % 3]
-                        p = vA[pi]
-                        q = vA[qi]
-                        hit, s, x0, x1, x2 = _seg_tri(p, q, b0, b1, b2)
+                    for e in range(6):
+                        if e < 3:
+                            cp = e
+                            cq = (e + 1) % 3
+                            co = 3
+                            mesh = 0
+                            pi = fA[ta, cp]
+                            qi = fA[ta, cq]
+                            nv = nvA
+                            m0, m1, m2 = nb0, nb1, nb2
+                            other = tb
+                        else:
+                            cp = e
+                            cq = 3 + (e - 2) % 3
+                            co = 0
+                            mesh = 1
+                            pi = fB[tb, cp - 3]
+                            qi = fB[tb, cq - 3]
+                            nv = nvB
+                            m0, m1, m2 = na0, na1, na2
+                            other = ta
+                        px, py, pz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
+                        qx, qy, qz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
+                        hit, s, x0, x1, x2 = _seg_tri(
+                            px, py, pz, qx, qy, qz, tv[co, 0], tv[co, 1], tv[co, 2],
+                            tv[co + 1, 0], tv[co + 1, 1], tv[co + 1, 2], tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2])
                         if hit:
                             crossed = True
-                            d = (q[0] - p[0]) * nb0 + (q[1] - p[1]) * nb1 + (q[2] - p[2]) * nb2
+                            d = (qx - px) * m0 + (qy - py) * m1 + (qz - pz) * m2
                             if ncr < cap:
-                                _record(cr_key, cr_s, cr_exit, ncr, 0, pi, qi, nvA, s, d > 0.0)
+                                cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, nv, s, d > 0.0)
                                 cr_pair[ncr] = npair
-                                cr_other[ncr] = tb
-                                ncr += 1
-                            if nx < cap:
-                                xpt[nx, 0] = x0
-                                xpt[nx, 1] = x1
-                                xpt[nx, 2] = x2
-                                xpt_pair[nx] = npair
-                                nx += 1
-                    # edges of B's triangle through A's triangle
-                    for e in range(3):
-                        pi = fB[tb, e]
-                        qi = fB[tb, (e + 1) % 3]
-                        p = _vb(vb, vb_stamp, vBb, R, t, pi)
-                        q = _vb(vb, vb_stamp, vBb, R, t, qi)
-                        hit, s, x0, x1, x2 = _seg_tri(p, q, a0, a1, a2)
-                        if hit:
-                            crossed = True
-                            d = (q[0] - p[0]) * nA[ta, 0] + (q[1] - p[1]) * nA[ta, 1] + (q[2] - p[2]) * nA[ta, 2]
-                            if ncr < cap:
-                                _record(cr_key, cr_s, cr_exit, ncr, 1, pi, qi, nvB, s, d > 0.0)
-                                cr_pair[ncr] = npair
-                                cr_other[ncr] = ta
+                                cr_other[ncr] = other
                                 ncr += 1
                             if nx < cap:
                                 xpt[nx, 0] = x0
@@ -488,6 +552,41 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
             stack[ns + 1, 1] = rB[ib]
         ns += 2
 
+    return npair, nx, ncr, nvisit, nleaf, status
+
+
+@njit(cache=True)
+def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
+    """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
+
+    R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
+    overwritten. diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
+    triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
+    Returns (number of pieces, status).
+    """
+    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    nvA = vA.shape[0]
+    nvB = vBb.shape[0]
+    nfA = fA.shape[0]
+    nfB = fB.shape[0]
+    vb = np.empty((nvB, 3))
+    vb_stamp = np.zeros(nvB, np.int8)
+    stateA = np.zeros(nvA, np.int8)   # 0 unknown, 1 inside B, 2 outside B
+    stateB = np.zeros(nvB, np.int8)   # 0 unknown, 1 inside A, 2 outside A
+    cap = 4 * (nfA + nfB) + 64
+    pair_a = np.empty(cap, np.int64)
+    pair_b = np.empty(cap, np.int64)
+    xpt = np.empty((cap, 3))          # crossing points, A frame
+    xpt_pair = np.empty(cap, np.int64)  # the triangle pair of that crossing
+    cr_key = np.empty(cap, np.int64)   # edge crossings: (mesh, lo vertex, hi vertex) key
+    cr_s = np.empty(cap)               # position along lo -> hi
+    cr_exit = np.empty(cap, np.int8)   # 1 if moving lo -> hi leaves the other solid here
+    cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
+    cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
+    # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
+    npair, nx, ncr, nvisit, nleaf, status = _descend(
+        A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
@@ -496,61 +595,75 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
         return 0, status
     if ncr >= cap:
         status = STATUS_OVERFLOW
-    _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB, nvA, nvB)
+    seedA = np.empty(2 * ncr, np.int64)
+    seedB = np.empty(2 * ncr, np.int64)
+    order, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
+                                   nvA, nvB, seedA, seedB)
     # --- 2. inside regions
     # guard against a flood that escapes (penetration deeper than the local model):
     # at most half of a mesh can lie inside the other one in a thin overlap
-    diag[4] = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2))
-    diag[5] = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2))
+    insA = np.empty(nvA, np.int64)
+    insB = np.empty(nvB, np.int64)
+    diag[4] = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2), seedA, nsa, insA)
+    diag[5] = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2), seedB, nsb, insB)
     if diag[4] < 0 or diag[5] < 0:
         return 0, STATUS_DEEP
+    # inside vertices in index order: items are numbered as a scan of all vertices would
+    insA = np.sort(insA[:diag[4]])
+    insB = np.sort(insB[:diag[5]])
+    ninA = insA.shape[0]
+    ninB = insB.shape[0]
     # --- 3. pieces. Items: crossing triangle pairs, then inside vertices of A, then of B.
     # Pairs sharing an edge crossing are consecutive on one intersection loop; inside
     # vertices join their neighbours and the pairs of their triangles. Triangles are
     # never items themselves: one large triangle may carry two separate pieces.
-    idxA = np.full(nvA, -1, np.int64)
-    idxB = np.full(nvB, -1, np.int64)
+    # idxA/idxB are read only where stateA/stateB == 1 (inside), so need no clearing.
+    idxA = np.empty(nvA, np.int64)
+    idxB = np.empty(nvB, np.int64)
     nitem = npair
-    for v in range(nvA):
-        if stateA[v] == 1:
-            idxA[v] = nitem
-            nitem += 1
-    for v in range(nvB):
-        if stateB[v] == 1:
-            idxB[v] = nitem
-            nitem += 1
+    for k in range(ninA):
+        idxA[insA[k]] = nitem
+        nitem += 1
+    for k in range(ninB):
+        idxB[insB[k]] = nitem
+        nitem += 1
     parent = np.arange(nitem)
-    key2 = np.empty(ncr, np.int64)
+    # crossings of one edge through one triangle (same key, same crossed triangle):
+    # `order` groups equal keys; groups are tiny, so compare within them pairwise
+    crossed = np.empty(ncr, np.int64)
     for k in range(ncr):
-        key2[k] = cr_key[k] * 1000003 + cr_other[k]  # hash of (edge, crossed triangle)
-    order = np.argsort(key2)
-    for k in range(1, ncr):
-        a0k = order[k - 1]
-        a1k = order[k]
-        if key2[a0k] == key2[a1k] and cr_key[a0k] == cr_key[a1k] and cr_other[a0k] == cr_other[a1k]:
-            _union(parent, cr_pair[a0k], cr_pair[a1k])
+        crossed[k] = cr_key[order[k]]
+    i = 0
+    while i < ncr:
+        j = i + 1
+        while j < ncr and crossed[j] == crossed[i]:
+            j += 1
+        for a in range(i, j):
+            for b in range(a + 1, j):
+                if cr_other[order[a]] == cr_other[order[b]]:
+                    _union(parent, cr_pair[order[a]], cr_pair[order[b]])
+        i = j
     # inside neighbours join, unless their edge crosses the other surface (it leaves and
     # re-enters: the two ends belong to separate pieces, e.g. across an intercondylar ridge)
-    crossed = np.sort(cr_key[:ncr])
-    for v in range(nvA):
-        if idxA[v] >= 0:
-            for k in range(vvaA[v], vvaA[v + 1]):
-                wv = vviA[k]
-                if idxA[wv] >= 0 and wv > v and not _has_key(crossed, (0 * nvA + v) * nvA + wv):
-                    _union(parent, idxA[v], idxA[wv])
-    for v in range(nvB):
-        if idxB[v] >= 0:
-            for k in range(vvaB[v], vvaB[v + 1]):
-                wv = vviB[k]
-                if idxB[wv] >= 0 and wv > v and not _has_key(crossed, -((v * nvB + wv) + 1)):
-                    _union(parent, idxB[v], idxB[wv])
+    for kv in range(ninA):
+        v = insA[kv]
+        for k in range(vvaA[v], vvaA[v + 1]):
+            wv = vviA[k]
+            if stateA[wv] == 1 and wv > v and not _has_key(crossed, (0 * nvA + v) * nvA + wv):
+                _union(parent, idxA[v], idxA[wv])
+    for kv in range(ninB):
+        v = insB[kv]
+        for k in range(vvaB[v], vvaB[v + 1]):
+            wv = vviB[k]
+            if stateB[wv] == 1 and wv > v and not _has_key(crossed, -((v * nvB + wv) + 1)):
+                _union(parent, idxB[v], idxB[wv])
     for k in range(npair):
         for e in range(3):
             va = fA[pair_a[k], e]
-            if idxA[va] >= 0:
+            if stateA[va] == 1:
                 _union(parent, k, idxA[va])
             vbv = fB[pair_b[k], e]
-            if idxB[vbv] >= 0:
+            if stateB[vbv] == 1:
                 _union(parent, k, idxB[vbv])
     piece_of_root = np.full(nitem, -1, np.int64)
     item_piece = np.empty(nitem, np.int64)
@@ -567,31 +680,52 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
         item_piece[it] = piece_of_root[r]
     # local triangles of each piece: (piece, mesh, triangle), duplicates removed
     nent = 2 * npair
-    for v in range(nvA):
-        if idxA[v] >= 0:
-            nent += vtaA[v + 1] - vtaA[v]
-    for v in range(nvB):
-        if idxB[v] >= 0:
-            nent += vtaB[v + 1] - vtaB[v]
+    for k in range(ninA):
+        nent += vtaA[insA[k] + 1] - vtaA[insA[k]]
+    for k in range(ninB):
+        nent += vtaB[insB[k] + 1] - vtaB[insB[k]]
     nfmax = max(nfA, nfB)
     ekey = np.empty(nent, np.int64)
+    # last key stored per triangle: drops most repeats before the sort (a triangle with
+    # several inside vertices); the rest go after sorting
+    lastA = np.full(nfA, -1, np.int64)
+    lastB = np.full(nfB, -1, np.int64)
     ne = 0
     for k in range(npair):
         pc = item_piece[k]
         if pc >= 0:
-            ekey[ne] = (pc * 2 + 0) * nfmax + pair_a[k]
-            ekey[ne + 1] = (pc * 2 + 1) * nfmax + pair_b[k]
-            ne += 2
-    for v in range(nvA):
-        if idxA[v] >= 0 and item_piece[idxA[v]] >= 0:
+            ka = (pc * 2 + 0) * nfmax + pair_a[k]
+            kb = (pc * 2 + 1) * nfmax + pair_b[k]
+            if lastA[pair_a[k]] != ka:
+                lastA[pair_a[k]] = ka
+                ekey[ne] = ka
+                ne += 1
+            if lastB[pair_b[k]] != kb:
+                lastB[pair_b[k]] = kb
+                ekey[ne] = kb
+                ne += 1
+    for kv in range(ninA):
+        v = insA[kv]
+        pc = item_piece[idxA[v]]
+        if pc >= 0:
             for k in range(vtaA[v], vtaA[v + 1]):
-                ekey[ne] = (item_piece[idxA[v]] * 2 + 0) * nfmax + vtiA[k]
-                ne += 1
-    for v in range(nvB):
-        if idxB[v] >= 0 and item_piece[idxB[v]] >= 0:
+                tri = vtiA[k]
+                key = (pc * 2 + 0) * nfmax + tri
+                if lastA[tri] != key:
+                    lastA[tri] = key
+                    ekey[ne] = key
+                    ne += 1
+    for kv in range(ninB):
+        v = insB[kv]
+        pc = item_piece[idxB[v]]
+        if pc >= 0:
             for k in range(vtaB[v], vtaB[v + 1]):
-                ekey[ne] = (item_piece[idxB[v]] * 2 + 1) * nfmax + vtiB[k]
-                ne += 1
+                tri = vtiB[k]
+                key = (pc * 2 + 1) * nfmax + tri
+                if lastB[tri] != key:
+                    lastB[tri] = key
+                    ekey[ne] = key
+                    ne += 1
     ekey = np.sort(ekey[:ne])
     loc_tri = np.empty(ne, np.int64)
     loc_mesh = np.empty(ne, np.int8)
@@ -608,7 +742,12 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
     for it in range(nloc):  # every local B vertex in A's frame before it is read from `vb`
         if loc_mesh[it] == 1:
             for e in range(3):
-                _vb(vb, vb_stamp, vBb, R, t, fB[loc_tri[it], e])
+                k = fB[loc_tri[it], e]
+                if vb_stamp[k] == 0:
+                    x, y, z = vBb[k, 0], vBb[k, 1], vBb[k, 2]
+                    for i in range(3):
+                        vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
+                    vb_stamp[k] = 1
     diag[6] = nloc
     # --- 4. per piece: normal estimate, footprint, column integration
     hit_cnt = np.zeros(grid_n * grid_n, np.int64)
@@ -648,15 +787,18 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
             e1 = np.array([n[2], 0.0, -n[0]])
         e1 /= math.sqrt(e1 @ e1)
         e2 = np.cross(n, e1)
-        # footprint: crossing points and inside vertices of this piece
+        # footprint: crossing points and inside vertices of this piece (scalar dot
+        # products: np.dot on 3-vectors is a BLAS call per point)
+        e10, e11, e12 = e1[0], e1[1], e1[2]
+        e20, e21, e22 = e2[0], e2[1], e2[2]
         umin = 1e300
         umax = -1e300
         vmin = 1e300
         vmax = -1e300
         for k in range(nx):
             if item_piece[xpt_pair[k]] == pc:
-                pu = xpt[k] @ e1
-                pv = xpt[k] @ e2
+                pu = xpt[k, 0] * e10 + xpt[k, 1] * e11 + xpt[k, 2] * e12
+                pv = xpt[k, 0] * e20 + xpt[k, 1] * e21 + xpt[k, 2] * e22
                 umin = min(umin, pu)
                 umax = max(umax, pu)
                 vmin = min(vmin, pv)
@@ -667,15 +809,17 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
             tri = loc_tri[it]
             for e in range(3):
                 if loc_mesh[it] == 0:
-                    if stateA[fA[tri, e]] != 1:
+                    vi = fA[tri, e]
+                    if stateA[vi] != 1:
                         continue
-                    p = vA[fA[tri, e]]
+                    px, py, pz = vA[vi, 0], vA[vi, 1], vA[vi, 2]
                 else:
-                    if stateB[fB[tri, e]] != 1:
+                    vi = fB[tri, e]
+                    if stateB[vi] != 1:
                         continue
-                    p = vb[fB[tri, e]]
-                pu = p @ e1
-                pv = p @ e2
+                    px, py, pz = vb[vi, 0], vb[vi, 1], vb[vi, 2]
+                pu = px * e10 + py * e11 + pz * e12
+                pv = px * e20 + py * e21 + pz * e22
                 umin = min(umin, pu)
                 umax = max(umax, pu)
                 vmin = min(vmin, pv)
@@ -690,8 +834,6 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
         dv = (vmax - vmin + 2 * pad_v) / grid_n
         hit_cnt[:] = 0
         n0, n1, n2 = n[0], n[1], n[2]
-        e10, e11, e12 = e1[0], e1[1], e1[2]
-        e20, e21, e22 = e2[0], e2[1], e2[2]
         for it in range(nloc):
             if piece[it] != pc:
                 continue

@@ -54,7 +54,7 @@ def _world(assembly, body, p):
 
 FINGER_KEYS = {"name", "kind", "meshes", "density", "mass_scale", "contact", "integrator", "limits",
                "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds",
-               "gravity", "protocols", "fdp_force", "estimates"}
+               "gravity", "protocols", "fdp_force", "estimates", "pose"}
 ELEMENT_KEYS = {"type", "k", "eps_star", "enabled", "scale", "rest_length", "damping"}
 
 
@@ -103,9 +103,9 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
         if name not in JOINT_BONES:
             raise SpecError([f"{source}: welds.{name}: unknown joint; expected pip or dip"])
         prox, dist, _ = JOINT_BONES[name]
+        # the bones are posed at the weld's angle (see _pose), so the weld holds the initial pose
         joints[f"{name}_weld"] = {"type": "weld", "parent": prox, "child": dist,
-                                  "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0],
-                                  "angle": float(jt.get("angle", 0.0))}
+                                  "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
     scene["joints"] = joints
     c = finger.get("contact", {})
     pairs = [("mp", "pp", "pip"), ("dp", "mp", "dip"), ("vp_pip", "pp", "vp_pip"), ("vp_dip", "mp", "vp_dip")]
@@ -159,10 +159,106 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
                           "frame": "body", "table": [[0.0, 0.0], [ramp, 2 * pf]]})
     drive = finger.get("drive")
     if drive is not None:
-        loads.append({"type": "joint_displacement" if "ramp" in drive or "table" in drive else "joint_force",
-                      "joint": "fdp_slide", **drive})
+        # drive.type: displacement (slider position, mm) or force (FDP tension, N); without
+        # it a ramp/table is a displacement and a value a force
+        d = dict(drive)
+        kind = d.pop("type", None) or ("displacement" if "ramp" in d or "table" in d else "force")
+        if kind not in ("displacement", "force"):
+            raise SpecError([f"{source}: drive.type: found {kind!r}; expected displacement or force"])
+        loads.append({"type": "joint_displacement" if kind == "displacement" else "joint_force",
+                      "joint": "fdp_slide", **d})
     scene["loads"] = loads
+    at = {"bodies": {b: {"position": v["position"]} for b, v in bodies.items()}}
+    for e in elements.values():
+        if not isinstance(e.get("rest_length"), (int, float)):
+            # rest lengths belong to the extended assembly, whatever pose the run starts in
+            e["rest_length"] = _path_length(at, e["points"])
+    _pose(scene, finger, assembly, lm, source)
     return scene
+
+
+def _rot_z(deg):
+    import math
+    a = math.radians(deg)
+    return [[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]]
+
+
+def _seat_plate(bodies, hinge, plate, head_body, T):
+    import numpy as np
+    import trimesh
+    from ..contact import penetration
+    parent = hinge["parent"]
+    Rp, tp = T[parent]
+    a = Rp @ np.array(hinge["anchor"], float) + tp
+    ax = Rp @ np.array(hinge["axis"], float)
+    R0, t0 = T[plate]
+    Rh, th = T[head_body]
+
+    def pose_of(b, R, t):
+        P = np.eye(4)
+        P[:3, :3] = R
+        P[:3, 3] = R @ np.array(bodies[b]["position"], float) + t
+        return P
+
+    mesh_p = trimesh.load(bodies[plate]["mesh"]["file"])
+    mesh_h = trimesh.load(bodies[head_body]["mesh"]["file"])
+    Ph = pose_of(head_body, Rh, th)
+    best = (R0, t0)
+    for k in range(0, 181):
+        phi = np.radians(0.5 * k)
+        Rk = trimesh.transformations.rotation_matrix(phi, ax, a)[:3, :3]
+        R, t = Rk @ R0, Rk @ (t0 - a) + a
+        if penetration(mesh_p, pose_of(plate, R, t), mesh_h, Ph, grid_n=16)[0] <= 0.0:
+            return R, t
+        best = (R, t)
+    return best
+
+
+def _pose(scene, finger, assembly, lm, source):
+    """Start flexed: `pose: {pip: deg, dip: deg}` (welds default to their angle). The bones
+    distal to a joint turn about its axis centre (a landmark), about -z: flexion positive."""
+    import numpy as np
+    from ..quat import quat_from_mat, quat_mul
+    pose = {j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()}
+    for j, a in (finger.get("pose") or {}).items():
+        if j not in JOINT_BONES or not isinstance(a, (int, float)):
+            raise SpecError([f"{source}: pose.{j}: expected pip or dip with an angle in degrees"])
+        pose[j] = float(a)
+    if not any(pose.values()):
+        return
+    bodies, joints = scene["bodies"], scene["joints"]
+    T = {b: (np.eye(3), np.zeros(3)) for b in bodies}       # world point -> R p + t
+    distal = {"pip": ("mp", "vp_pip", "dp", "vp_dip"), "dip": ("dp", "vp_dip")}
+    centre = {"pip": np.array(_world(assembly, "pp", lm.get("pp", "pip_axis_center", f"{source}: pose"))),
+              "dip": np.array(_world(assembly, "mp", lm.get("mp", "dip_axis_center", f"{source}: pose")))}
+    for j in ("pip", "dip"):
+        if not pose.get(j):
+            continue
+        Rm, tm = T[JOINT_BONES[j][0]]
+        c = Rm @ centre[j] + tm                     # the axis centre moves with the proximal bone
+        Rj = np.array(_rot_z(-pose[j]))
+        for b in distal[j]:
+            R, t = T[b]
+            T[b] = (Rj @ R, Rj @ (t - c) + c)
+    # a plate turned with its distal bone would cut into the proximal head: turn it back
+    # about its hinge until it just clears the head (it slides under the head in flexion)
+    for j, plate in (("pip", "vp_pip"), ("dip", "vp_dip")):
+        if plate in bodies and any(pose.get(k) for k in ("pip", "dip")):
+            T[plate] = _seat_plate(bodies, scene["joints"][f"{plate}_hinge"], plate, JOINT_BONES[j][0], T)
+    for b, (R, t) in T.items():
+        if not np.allclose(R, np.eye(3)):
+            body = bodies[b]
+            body["position"] = (R @ np.array(body["position"], float) + t).tolist()
+            body["quaternion"] = quat_mul(quat_from_mat(R), np.array(body["quaternion"], float)).tolist()
+    for jn, jt in joints.items():
+        R, t = T[jt["parent"]]
+        jt["anchor"] = (R @ np.array(jt["anchor"], float) + t).tolist()
+        if jt["type"] != "prismatic":
+            jt["axis"] = (R @ np.array(jt["axis"], float)).tolist()
+    if "dip_weld" in joints:
+        joints["dip_weld"]["anchor"] = bodies["dp"]["position"]
+    if "pip_weld" in joints:
+        joints["pip_weld"]["anchor"] = bodies["mp"]["position"]
 
 
 def _path_length(assembly, pts) -> float:

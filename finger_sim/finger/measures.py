@@ -88,6 +88,7 @@ class FingerMeasures:
             f, a, r = joint_angles(rot[p], rot[d])
             out.update({f"{j}_flexion_deg": f, f"{j}_abduction_deg": a, f"{j}_rotation_deg": r})
         if self.hinge >= 0:
-            out["vp_pip_angle_deg"] = angle_to_deg(sim.ev.joint_pos[self.hinge])
+            # plate flexion relative to PP (plate frame parallel to PP's at the assembly)
+            out["vp_pip_angle_deg"] = joint_angles(rot["pp"], rot["vp_pip"])[0]
             out["vp_pip_gap_mm"] = self._plate_gap(sim)
         return out

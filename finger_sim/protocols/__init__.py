@@ -5,8 +5,10 @@ from ..spec import SpecError
 
 
 def _registry():
-    from . import estimate, flexion, rest
-    return {"flexion": flexion.protocol, "rest": rest.protocol, "estimate-ligaments": estimate.protocol}
+    from . import analyses, estimate, experiments, flexion, rest
+    return {**analyses.PROTOCOLS, "flexion": flexion.protocol, "rest": rest.protocol, "estimate-ligaments": estimate.protocol,
+            "force-hold": experiments.force_hold, "pcl-dorsal-cut": experiments.pcl_dorsal_cut,
+            "orl-sweep": experiments.orl_sweep, "acl-length": experiments.acl_length}
 
 
 def run_protocol(args) -> int:

@@ -1,0 +1,66 @@
+"""Contact cost of the default finger: its contact pairs at a realistic pose (t = 0.02 s,
+bones pressed by a small tendon pull and the plate forces). Prints the median
+microseconds of each pair's `pair_contact`, of one full `dynamics.evaluate`, and each
+pair's result (force, depth, volume) so a change in results is visible.
+
+    python benchmarks/finger_pairs.py [--state /tmp/finger_state.npz]
+
+--state: reuse the simulated pose from that file (written on the first run), which
+skips the ~15 s simulation and keeps the pose identical between runs.
+"""
+import argparse
+import os
+
+import numpy as np
+
+from finger_sim.compile import compile_scene
+from finger_sim.contact.law import pair_contact
+from finger_sim.dynamics import evaluate
+from finger_sim.finger.builder import load_finger
+from finger_sim.simulate import Simulation
+from finger_sim.spec import validate_scene
+from _timing import median_seconds
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--state", default=None)
+    ap.add_argument("-n", type=int, default=200)
+    args = ap.parse_args()
+    m = compile_scene(validate_scene(load_finger("params/finger.yaml"), "finger"))
+    s = Simulation(m)
+    if args.state and os.path.exists(args.state):
+        d = np.load(args.state)
+        t, x, q, v, w = float(d["t"]), d["x"], d["q"], d["v"], d["w"]
+    else:
+        s.advance_to(0.02)
+        t, x, q, v, w = s.t, s.x.copy(), s.q.copy(), s.v.copy(), s.w.copy()
+        if args.state:
+            np.savez(args.state, t=t, x=x, q=q, v=v, w=w)
+    ev = s.ev
+    arrays = s.integ.mesh_arrays
+    evaluate(m, t, x, q, v, w, ev, arrays)   # fills ev.rot
+    total = 0.0
+    for p, name in enumerate(m.pair_names):
+        i1, i2 = m.pair_b1[p], m.pair_b2[p]
+        f = np.zeros_like(ev.f)
+        tau = np.zeros_like(ev.tau)
+        pieces = np.zeros_like(ev.pair_pieces[p])
+
+        def call():
+            return pair_contact(arrays[m.body_mesh[i1]], arrays[m.body_mesh[i2]], i1, i2,
+                                m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
+                                m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, ev.rot, v, w,
+                                f, tau, pieces)
+        us = 1e6 * median_seconds(call, args.n)
+        total += us
+        npc, status, ftot, depth, vol, _ = call()
+        print(f"{name:>24s}: {us:8.1f} us  pieces {npc} status {status}  "
+              f"F = {ftot:.10g} N  depth = {depth:.10g} mm  V = {vol:.10g} mm^3")
+    us = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays), args.n)
+    print(f"{'sum of pairs':>24s}: {total:8.1f} us")
+    print(f"{'evaluate':>24s}: {us:8.1f} us")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,61 @@
+"""Protocol flexion on the default model: wall time, force evaluations, steps, peak memory.
+
+    python benchmarks/flexion.py [--set KEY=VALUE ...] [--out DIR]
+
+Kernel compile / cache load is timed separately: the model is compiled and evaluated
+once (numba loads its cached machine code, or compiles it the first time) before the
+timed run. Peak memory is the process's maximum resident set size.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import resource
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--set", action="append", default=[])
+    ap.add_argument("--out", default=None)
+    args = ap.parse_args()
+    t0 = time.perf_counter()
+    from finger_sim.compile import compile_scene
+    from finger_sim.finger.builder import load_finger
+    from finger_sim.simulate import Simulation
+    from finger_sim.spec import validate_scene
+    m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml", sets=args.set), "finger"))
+    s = Simulation(m)
+    s.integ.assembler.assemble(s.state, s.ev, 1e-3, 1.0)
+    s.advance_to(1e-4)                       # every kernel called once
+    warm = time.perf_counter() - t0
+    from finger_sim.cli import main as cli
+    out = Path(args.out or tempfile.mkdtemp(prefix="flexion_bench_"))
+    t1 = time.perf_counter()
+    code = cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
+                *sum((["--set", x] for x in args.set), [])])
+    wall = time.perf_counter() - t1
+    info = json.loads((out / "run.json").read_text())
+    summ = json.loads((out / "summary.json").read_text())
+    rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
+    print(f"exit code                 {code} ({info['status']}; {info.get('stopped', '')})")
+    print(f"import + compile/cache    {warm:8.2f} s")
+    print(f"flexion wall time         {wall:8.2f} s   (run.json: {info['wall_time_s']:.2f} s)")
+    print(f"simulated                 {info['t_reached_s']:8.3f} s, {info['steps']} steps "
+          f"({info['rejected_steps']} rejected), {info['force_evaluations']} force evaluations, "
+          f"{info['jacobians']} Jacobians")
+    print(f"per evaluation            {1e3 * info['wall_time_s'] / max(info['force_evaluations'], 1):8.3f} ms")
+    print(f"peak memory (max RSS)     {rss:8.1f} MB")
+    print(f"result                    PIP {summ['pip_flexion_max_deg']:.1f} deg, DIP {summ['dip_flexion_max_deg']:.1f} deg,"
+          f" FDP max {summ['fdp_force_max_N']:.1f} N, excursion {summ['excursion_max_mm']:.2f} mm,"
+          f" max penetration {summ['max_penetration_mm']:.4f} mm")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,230 @@
+"""Protocols that simulate model variants: P6 force-hold, P7 pcl-dorsal-cut, P8 orl-sweep,
+P10 acl-length (PROTOCOLS.md). Settings under params `protocols.<name>` (or --set)."""
+from __future__ import annotations
+
+import copy
+import csv
+
+import numpy as np
+import yaml
+
+from ..quat import quat_to_mat
+from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_summary
+from .figures import line_plot
+from .flexion import run_flexion
+
+
+def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
+    """Stop once PIP and DIP change by < tol_deg over the last window_s (after `after` s)."""
+    from ..finger.measures import joint_angles
+    hist = []
+
+    def stop(sim):
+        m = sim.m
+        b = {n: m.body_names.index(n) for n in ("pp", "mp", "dp")}
+        R = {n: quat_to_mat(sim.q[i]) for n, i in b.items()}
+        hist.append((sim.t, joint_angles(R["pp"], R["mp"])[0], joint_angles(R["mp"], R["dp"])[0]))
+        old = [h for h in hist if h[0] <= sim.t - window_s]
+        if sim.t >= after and old:
+            _, p0, d0 = old[-1]
+            if abs(hist[-1][1] - p0) < tol_deg and abs(hist[-1][2] - d0) < tol_deg:
+                return f"settled: PIP/DIP changed < {tol_deg} deg over {window_s} s"
+        return None
+    return stop
+
+
+def force_params(params, table, hold=None):
+    p = copy.deepcopy(params)
+    p["drive"] = {"type": "force", "table": table}
+    if hold:
+        p.setdefault("welds", {})[hold["joint"]] = {"angle": float(hold["angle"])}
+    return p
+
+
+# --- P6 force-hold
+def force_hold(ctx: Context) -> int:
+    """Constant FDP force F (ramped in over 0.1 s), all joints free, or one joint welded at
+    an angle: the equilibrium PIP and DIP angles."""
+    opts = ctx.protocol_options("force-hold")
+    forces = [float(f) for f in opts.get("forces", [2.0, 13.2])]
+    holds = opts.get("holds", [None, {"joint": "dip", "angle": 90.0}, {"joint": "pip", "angle": 90.0}])
+    t_end = ctx.t_end or float(opts.get("t_end", 1.0))
+    rows, code = [], 0
+    for F in forces:
+        for hold in holds:
+            tag = f"F{F:g}N" + (f"_{hold['joint']}{hold['angle']:g}" if hold else "_free")
+            p = force_params(ctx.params, [[0.0, 0.0], [0.1, F]], hold)
+            c, data, info, _ = simulate(ctx, p, ctx.out / tag, t_end, stop=settled_stop(),
+                                        info={"protocol": "force-hold", "fdp_force_N": F}, name=tag)
+            code = code or c
+            if len(data["t_s"]):
+                rows.append({"variant": tag, "fdp_force_N": F, "held": hold["joint"] if hold else "",
+                             "held_angle_deg": hold["angle"] if hold else float("nan"),
+                             "pip_deg": float(data["pip_flexion_deg"][-1]),
+                             "dip_deg": float(data["dip_flexion_deg"][-1]), "t_s": float(data["t_s"][-1]),
+                             "settled": bool(info.get("stopped"))})
+                print(f"{tag}: PIP {rows[-1]['pip_deg']:.1f} deg, DIP {rows[-1]['dip_deg']:.1f} deg"
+                      f"{'' if rows[-1]['settled'] else ' (not settled by t_end)'}")
+    _write_rows(ctx.out / "force_hold.csv", rows)
+    write_summary(ctx.out, {r["variant"]: {"pip_deg": r["pip_deg"], "dip_deg": r["dip_deg"],
+                                           "settled": r["settled"]} for r in rows})
+    return code
+
+
+# --- P7 pcl-dorsal-cut
+def pcl_dorsal_cut(ctx: Context) -> int:
+    """Dorsal PCL segments of the PIP removed, DP welded to MP. Run 1: 2.5 N FDP force to
+    full flexion, then released: does the PIP return? Run 2: displacement-controlled flexion:
+    FDP force vs PIP angle, the angle where it falls below 0.1 N, PCL central lengths."""
+    opts = ctx.protocol_options("pcl-dorsal-cut")
+    F = float(opts.get("force", 2.5))
+    t_hold = float(opts.get("hold_s", 0.6))
+    t_end = ctx.t_end or float(opts.get("t_end", 1.2))
+    p = copy.deepcopy(ctx.params)
+    for s in ("ulnar", "radial"):
+        p["ligaments"]["pip"]["pcl_dorsal"][s]["enabled"] = False
+    p.setdefault("welds", {})["dip"] = {"angle": float(opts.get("dip_angle", 0.0))}
+    table = [[0.0, 0.0], [0.1, F], [t_hold, F], [t_hold + 0.02, 0.0], [max(t_end, t_hold + 0.05), 0.0]]
+    code, d1, _, _ = simulate(ctx, force_params(p, table), ctx.out / "force_release", t_end,
+                              info={"protocol": "pcl-dorsal-cut", "run": "force_release"}, name="force_release")
+    s = {}
+    if len(d1["t_s"]):
+        pip = d1["pip_flexion_deg"]
+        k = int(np.argmin(np.abs(d1["t_s"] - t_hold)))
+        s.update({"pip_at_release_deg": float(pip[k]), "pip_end_deg": float(pip[-1]),
+                  "pip_returned": bool(pip[-1] < 0.5 * pip[k])})
+        line_plot(ctx.out / "cut_pip_vs_time.png", [d1["t_s"], d1["t_s"]], [pip, d1["fdp_force_N"]],
+                  ["PIP flexion (deg)", "FDP force (N)"], "t (s)", "value", "Dorsal PCL cut: hold then release")
+    opts_f = ctx.protocol_options("flexion")
+    p2, t2 = flexion_settings(p, opts_f)
+    c2, d2, _, _ = simulate(ctx, p2, ctx.out / "flexion", ctx.t_end or t2, stop=full_flexion_stop(40.0),
+                            info={"protocol": "pcl-dorsal-cut", "run": "flexion"}, name="flexion")
+    code = code or c2
+    if len(d2["t_s"]):
+        pip, f = d2["pip_flexion_deg"], d2["fdp_force_N"]
+        k0 = int(np.argmax(pip))
+        below = [i for i in range(1, len(f)) if f[i] < 0.1 <= f[i - 1] and pip[i] > 5.0]
+        s["angle_force_below_0p1N_deg"] = float(pip[below[0]]) if below else None
+        for side in ("ulnar", "radial"):
+            L = d2[f"pip_pcl_central_{side}_length_mm"]
+            j = int(np.argmax(L[:k0 + 1]))
+            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[j]) if 0 < j < k0 else None
+        line_plot(ctx.out / "cut_force_vs_pip.png", [pip], [f], ["FDP force"], "PIP flexion (deg)", "FDP force (N)",
+                  "Dorsal PCL cut: displacement control")
+        line_plot(ctx.out / "cut_pcl_central_lengths.png", [pip, pip],
+                  [d2["pip_pcl_central_ulnar_length_mm"], d2["pip_pcl_central_radial_length_mm"]],
+                  ["ulnar", "radial"], "PIP flexion (deg)", "length (mm)", "PCL central segment length")
+    write_summary(ctx.out, s)
+    print(", ".join(f"{k} {v}" for k, v in s.items()))
+    return code
+
+
+# --- P8 orl-sweep
+def orl_sweep(ctx: Context) -> int:
+    """ORL stiffness K/K0 in {0, 0.25, 0.5, 1, 2, 4}, a flexion each: DIP-PIP curves, the
+    slope of the linear region (options slope_range, default PIP 20-60 deg) vs K/K0, FDP
+    force vs PIP with and without the ORL. (`finger-sim sweep examples/orl_sweep.yaml`
+    runs the same variants in parallel.)"""
+    from ..analysis.fits import linear_slope_over
+    opts = ctx.protocol_options("orl-sweep")
+    scales = [float(x) for x in opts.get("scales", [0, 0.25, 0.5, 1, 2, 4])]
+    lo, hi = opts.get("slope_range", [20.0, 60.0])
+    runs, rows, code = {}, [], 0
+    for sc in scales:
+        p = copy.deepcopy(ctx.params)
+        for s in ("ulnar", "radial"):
+            p["orl"][s]["scale"] = sc
+        c, data, info, _ = run_flexion(ctx, out=ctx.out / f"orl_{sc:g}", params=p, name=f"orl x{sc:g}")
+        code = code or c
+        runs[sc] = data
+        pip, dip = data["pip_flexion_deg"], data["dip_flexion_deg"]
+        try:
+            slope = float(linear_slope_over(pip, dip, lo, hi)[0])
+        except Exception:
+            slope = float("nan")
+        rows.append({"orl_scale": sc, "dip_pip_slope": slope, "pip_max_deg": float(np.max(pip)),
+                     "dip_max_deg": float(np.max(dip)), "dip_at_pip_30_deg": interp_at(pip, dip, 30.0)})
+        print(f"ORL x{sc:g}: DIP/PIP slope over PIP {lo}-{hi} deg {slope:.3f}")
+    _write_rows(ctx.out / "orl_sweep.csv", rows)
+    line_plot(ctx.out / "orl_dip_vs_pip.png", [runs[s]["pip_flexion_deg"] for s in scales],
+              [runs[s]["dip_flexion_deg"] for s in scales], [f"K/K0 = {s:g}" for s in scales],
+              "PIP flexion (deg)", "DIP flexion (deg)", "DIP-PIP with ORL stiffness scaled")
+    line_plot(ctx.out / "orl_slope.png", [[r["orl_scale"] for r in rows]], [[r["dip_pip_slope"] for r in rows]],
+              [""], "ORL K/K0", "DIP/PIP slope", "Linear-region slope vs ORL stiffness", styles=["o-"])
+    both = [s for s in (0.0, 1.0) if s in runs]
+    line_plot(ctx.out / "orl_fdp_force.png", [runs[s]["pip_flexion_deg"] for s in both],
+              [runs[s]["fdp_force_N"] for s in both], [f"K/K0 = {s:g}" for s in both], "PIP flexion (deg)",
+              "FDP force (N)", "FDP force with and without the ORL")
+    write_summary(ctx.out, {f"orl_x{r['orl_scale']:g}": {k: v for k, v in r.items() if k != "orl_scale"}
+                            for r in rows})
+    return code
+
+
+# --- P10 acl-length
+def acl_lengths(ctx: Context, data, params) -> dict:
+    """ACL palmar segment lengths (mm) per sample, per side: proximal-bone ACL origin to the
+    plate's lateral margin (landmark acl_palmar_<side>), from the recorded poses."""
+    mesh_dir = (ctx.params_path.parent / params.get("meshes", "../meshes")).resolve()
+    lm = {b: yaml.safe_load((mesh_dir / f"{b}_landmarks.yaml").read_text())["landmarks"] for b in ("pp", "vp_pip")}
+    out = {}
+    for side in ("ulnar", "radial"):
+        a = np.array(lm["pp"][f"acl_origin_{side}"])
+        b = np.array(lm["vp_pip"][f"acl_palmar_{side}"])
+        pa = _posed(data, "pp", a)
+        pb = _posed(data, "vp_pip", b)
+        out[side] = np.linalg.norm(pb - pa, axis=1)
+    return out
+
+
+def _posed(data, body, p):
+    n = len(data["t_s"])
+    pts = np.empty((n, 3))
+    for i in range(n):
+        o = np.array([data[f"{body}_{c}_mm"][i] for c in "xyz"])
+        q = np.array([data[f"{body}_q{c}"][i] for c in "wxyz"])
+        pts[i] = quat_to_mat(q) @ p + o
+    return pts
+
+
+def acl_length(ctx: Context) -> int:
+    """From a flexion run (--from DIR, else one is simulated): ACL palmar length vs PIP per
+    side, elongation relative to the 30 deg length, and the 'continuous ACL' (ulnar + radial
+    + 13 mm across the plate) as one length."""
+    from ..io import read_csv
+    from ..spec import SpecError
+    if ctx.from_dir is not None:
+        f = ctx.from_dir / "timeseries.csv"
+        if not f.exists():
+            raise SpecError([f"--from {ctx.from_dir}: no timeseries.csv; expected a flexion run folder"])
+        data = read_csv(f)
+    else:
+        _, data, _, _ = run_flexion(ctx, out=ctx.out / "flexion")
+    ctx.out.mkdir(parents=True, exist_ok=True)
+    L = acl_lengths(ctx, data, ctx.params)
+    pip = data["pip_flexion_deg"]
+    cont = L["ulnar"] + L["radial"] + float(ctx.protocol_options("acl-length").get("across_plate_mm", 13.0))
+    s = {}
+    for name, arr in (("ulnar", L["ulnar"]), ("radial", L["radial"]), ("continuous", cont)):
+        l30 = interp_at(pip, arr, 30.0)
+        s[f"{name}_length_at_30_mm"] = l30
+        s[f"{name}_elongation_max_pct"] = float(100 * (np.max(arr) / l30 - 1)) if np.isfinite(l30) else None
+        s[f"{name}_elongation_min_pct"] = float(100 * (np.min(arr) / l30 - 1)) if np.isfinite(l30) else None
+    _write_rows(ctx.out / "acl_length.csv", [{"pip_flexion_deg": float(a), "acl_ulnar_mm": float(u),
+                                              "acl_radial_mm": float(r), "acl_continuous_mm": float(c)}
+                                             for a, u, r, c in zip(pip, L["ulnar"], L["radial"], cont)])
+    line_plot(ctx.out / "acl_length_vs_pip.png", [pip, pip], [L["ulnar"], L["radial"]], ["ulnar", "radial"],
+              "PIP flexion (deg)", "ACL palmar length (mm)", "ACL palmar segment length")
+    write_summary(ctx.out, s)
+    print(", ".join(f"{k} {v:.3g}" for k, v in s.items() if isinstance(v, float)))
+    return 0
+
+
+def _write_rows(path, rows):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if not rows:
+        path.write_text("")
+        return
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+        w.writeheader()
+        w.writerows(rows)

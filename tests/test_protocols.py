@@ -1,0 +1,115 @@
+"""Finger protocols end to end on a coarse mesh (12 segments per circle, ~2k triangles per
+bone): flexion (columns, figures, seating), the ORL's coupling, rest, and the
+mechanostat estimate (formula and iteration)."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from finger_sim.cli import main
+from finger_sim.forces.ligament import estimate_parameters
+from finger_sim.geometry.parametric import make_geometry
+from finger_sim.io import read_csv
+from finger_sim.protocols import estimate
+
+PARAMS = "params/finger.yaml"
+REQUIRED = ["t_s", "excursion_mm", "excursion_pip_mm", "excursion_dip_mm", "fdp_force_N", "pip_flexion_deg",
+            "pip_abduction_deg", "pip_rotation_deg", "dip_flexion_deg", "dip_abduction_deg", "dip_rotation_deg",
+            "vp_pip_angle_deg", "vp_pip_gap_mm"]
+# a short pull: the drive starts at 0.05 s, 2 mm of excursion by 0.25 s
+SHORT = ["--set", "drive.ramp.start_time=0.05", "--t-end", "0.25", "-q"]
+
+
+@pytest.fixture(scope="module")
+def coarse(tmp_path_factory):
+    d = tmp_path_factory.mktemp("coarse")
+    make_geometry("params/geometry.yaml", d, 12)
+    return d
+
+
+@pytest.fixture(scope="module")
+def flexion_runs(coarse, tmp_path_factory):
+    out = tmp_path_factory.mktemp("runs")
+    runs = {}
+    for name, extra in (("orl", []), ("no_orl", ["--set", "orl.ulnar.enabled=false",
+                                                  "--set", "orl.radial.enabled=false"])):
+        code = main(["run", PARAMS, "--protocol", "flexion", "--out", str(out / name),
+                     "--set", f"meshes={coarse}", *SHORT, *extra])
+        assert code == 0
+        runs[name] = out / name
+    return runs
+
+
+def test_flexion_writes_every_column_figure_and_summary(flexion_runs):
+    d = flexion_runs["orl"]
+    data = read_csv(d / "timeseries.csv")
+    for c in REQUIRED:
+        assert c in data, c
+    for e in ("pip_pcl_dorsal_ulnar", "dip_check_rein_radial", "orl_ulnar", "fdp"):
+        for q in ("length_mm", "strain", "force_N"):
+            assert f"{e}_{q}" in data
+    for p in ("pip", "dip", "vp_pip", "vp_dip"):
+        assert f"{p}_force_N" in data and f"{p}_depth_mm" in data
+    # the slider follows its ramp: 2 mm at 0.25 s (drive from 0.05 s at 10 mm/s)
+    assert data["excursion_mm"][-1] == pytest.approx(2.0, abs=1e-3)
+    for f in ("angles_vs_excursion.png", "dip_vs_pip.png", "fdp_force_vs_angles.png", "finger_poses.png"):
+        assert (d / f).stat().st_size > 1000
+    s = json.loads((d / "summary.json").read_text())
+    assert s["max_penetration_mm"] < 0.1                       # seated, no dislocation
+    assert s["pip_abduction_range_deg"] < 3.0 and s["pip_rotation_range_deg"] < 3.0
+    assert s["dip_flexion_max_deg"] > 3.0                      # the pull flexes the finger
+    info = json.loads((d / "run.json").read_text())
+    assert info["status"] == "finished" and "drive.ramp.start_time=0.05" in info["sets"]
+
+
+def test_orl_couples_the_joints(flexion_runs):
+    """MODEL.md: without the ORL the DIP flexes far ahead of the PIP."""
+    a = read_csv(flexion_runs["orl"] / "timeseries.csv")
+    b = read_csv(flexion_runs["no_orl"] / "timeseries.csv")
+    lead_orl = a["dip_flexion_deg"][-1] - a["pip_flexion_deg"][-1]
+    lead_free = b["dip_flexion_deg"][-1] - b["pip_flexion_deg"][-1]
+    assert lead_free > lead_orl + 2.0
+    assert "orl_ulnar_force_N" not in b or np.all(b["orl_ulnar_force_N"] == 0.0)
+
+
+def test_rest_protocol(coarse, tmp_path):
+    code = main(["run", PARAMS, "--protocol", "rest", "--out", str(tmp_path), "--set", f"meshes={coarse}",
+                 "--t-end", "0.06", "-q"])
+    assert code == 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert np.isfinite(s["pip_rest_deg"]) and np.isfinite(s["dip_rest_deg"])
+    assert (tmp_path / "rest_settling.png").exists()
+
+
+def test_unknown_protocol_is_an_input_error(tmp_path, capsys):
+    assert main(["run", PARAMS, "--protocol", "flexon", "--out", str(tmp_path)]) == 2
+    assert "unknown protocol" in capsys.readouterr().err
+
+
+def test_mechanostat_formula_gives_quarter_and_five_quarter_strain():
+    l_rest, l_max = 15.0, 16.2
+    eps, l0 = estimate_parameters(l_rest, l_max)
+    assert (l_rest - l0) / l0 == pytest.approx(eps / 4)
+    assert (l_max - l0) / l0 == pytest.approx(5 * eps / 4)
+
+
+def test_estimate_reads_lengths_at_the_resting_angles():
+    pip = np.linspace(0, 90, 91)
+    dip = np.linspace(0, 60, 91)
+    data = {"pip_flexion_deg": pip, "dip_flexion_deg": dip,
+            "pip_pcl_dorsal_ulnar_length_mm": 15.0 + 0.02 * pip,     # longest at 90 deg
+            "dip_pcl_dorsal_ulnar_length_mm": 10.0 + 0.01 * dip,
+            "pip_check_rein_ulnar_length_mm": 8.0 - 0.001 * (pip - 30.0) ** 2}   # longest at rest
+    names = [("pip_pcl_dorsal_ulnar", ("ligaments", "pip", "pcl_dorsal", "ulnar"), "pip"),
+             ("dip_pcl_dorsal_ulnar", ("ligaments", "dip", "pcl_dorsal", "ulnar"), "dip"),
+             ("pip_check_rein_ulnar", ("ligaments", "pip", "check_rein", "ulnar"), "pip")]
+    est, warn = estimate.estimate_from_run(data, names)
+    lr, lm, e, l0 = est["pip_pcl_dorsal_ulnar"]
+    assert lr == pytest.approx(15.6) and lm == pytest.approx(16.8)     # PIP 30 deg, 90 deg
+    assert (e, l0) == pytest.approx(estimate_parameters(15.6, 16.8))
+    lr, lm, _, _ = est["dip_pcl_dorsal_ulnar"]
+    k = int(np.argmin(np.abs(dip - 15.0)))
+    assert lr == pytest.approx(10.0 + 0.01 * dip[k]) and lm == pytest.approx(10.6)
+    assert est["pip_check_rein_ulnar"][2] is None and any("never longer" in w for w in warn)
