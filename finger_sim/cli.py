@@ -156,6 +156,8 @@ def build_parser(geometry: bool = True) -> argparse.ArgumentParser:
     v.set_defaults(func=cmd_validate)
     from .viz.commands import add_subcommands as add_viz_subcommands
     add_viz_subcommands(sub)      # animate, report
+    from .sweep import add_subcommands as add_sweep_subcommands
+    add_sweep_subcommands(sub)    # sweep (dask is imported only when a sweep runs)
     if not geometry:
         # placeholders for the command list (importing the geometry tools takes ~0.5 s)
         for name, helptext in GEOMETRY_HELP.items():

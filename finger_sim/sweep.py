@@ -79,6 +79,7 @@ NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._-]*$")
 MARKER = "in_progress.json"
 VARIANT_JSON = "variant.json"
 STOP_FILE = "sweep.stop"
+CONNECT_TIMEOUT = "20s"          # to reach a --scheduler
 
 SWEEP_EXAMPLE = """examples:
   finger-sim sweep examples/orl_sweep.yaml --out out/orl --dry-run
@@ -244,7 +245,7 @@ def _label(v) -> str:
     if isinstance(v, bool):
         t = "true" if v else "false"
     elif _is_number(v):
-        t = f"{v:g}"
+        t = f"{v:g}".replace("-", "m")        # -1 -> m1 (a leading '-' is no folder name)
     else:
         t = str(v)
     return re.sub(r"[^A-Za-z0-9.-]+", "-", t).strip("-") or "x"
@@ -547,15 +548,21 @@ def variant_state(folder: Path, argv: list) -> str:
     if rec is not None and rec.get("argv") != argv:
         return "changed"
     run = _read_json(folder / "run.json")
-    if run is None or run.get("status") != "finished":
-        return "incomplete"
-    return "finished"
+    if run is None:
+        # protocols with several runs (estimate-ligaments) write run.json per iteration only:
+        # then the exit code the sweep recorded in variant.json decides
+        return "finished" if rec is not None and rec.get("exit_code") == 0 else "incomplete"
+    return "finished" if run.get("status") == "finished" else "incomplete"
 
 
 def run_variant(task: dict) -> dict:
     """Run one variant (on a Dask worker): `finger-sim` in a subprocess, its output in
     log.txt, in_progress.json while it runs. Returns the variant's record."""
     folder = Path(task["folder"])
+    stop = Path(task["stop_file"])
+    if stop.exists():           # the sweep was interrupted before this variant started
+        return {"name": task["name"], "exit_code": None, "wall_time_s": 0.0, "run_status": None,
+                "error": "not started: the sweep was interrupted", "not_started": True}
     folder.mkdir(parents=True, exist_ok=True)
     argv = list(task["argv"]) + ["--out", str(folder)]
     host = socket.gethostname()
@@ -573,11 +580,11 @@ def run_variant(task: dict) -> dict:
             (folder / stale).unlink()
         except FileNotFoundError:
             pass
-    write_json_atomic(folder / VARIANT_JSON, {"variant": task["name"], "argv": task["argv"],
-                                              "edits": task["edits"], "sweep": task["sweep"]})
+    vrec = {"variant": task["name"], "argv": task["argv"], "edits": task["edits"], "sweep": task["sweep"],
+            "started": started, "exit_code": None}
+    write_json_atomic(folder / VARIANT_JSON, vrec)
     cmd = [sys.executable, "-m", "finger_sim.sweep", "--child", str(os.getpid()), *argv]
     env = dict(os.environ, PYTHONUNBUFFERED="1")
-    stop = Path(task["stop_file"])
     t0 = time.perf_counter()
     code, error = None, None
     with open(folder / "log.txt", "w") as log:
@@ -589,20 +596,28 @@ def run_variant(task: dict) -> dict:
         except OSError as e:
             proc, error = None, f"cannot start {sys.executable}: {e}"
         if proc is not None:
-            stopping = None
+            stopping, last = None, 0.0
             while True:
                 try:
                     code = proc.wait(timeout=0.5)
                     break
                 except subprocess.TimeoutExpired:
                     pass
+                now = time.perf_counter()
                 if stopping is None and stop.exists():      # the sweep was interrupted
-                    proc.send_signal(signal.SIGTERM)        # partial results, run.json "interrupted"
-                    stopping = time.perf_counter()
-                elif stopping is not None and time.perf_counter() - stopping > 30:
-                    proc.kill()
+                    stopping = now
+                if stopping is not None:
+                    if now - stopping > 30:
+                        proc.kill()
+                    elif now - last > 3:
+                        # partial results, run.json "interrupted"; sent again because a SIGTERM
+                        # that lands in a library's `except BaseException` (trimesh's optional
+                        # imports) during start-up is swallowed
+                        proc.send_signal(signal.SIGTERM)
+                        last = now
     wall = time.perf_counter() - t0
     run = _read_json(folder / "run.json") or {}
+    write_json_atomic(folder / VARIANT_JSON, {**vrec, "exit_code": code, "wall_time_s": wall})
     try:
         (folder / MARKER).unlink()
     except FileNotFoundError:
@@ -614,7 +629,7 @@ def run_variant(task: dict) -> dict:
 
 def _status_of(rec: dict) -> str:
     code, rs = rec.get("exit_code"), rec.get("run_status")
-    if code == 0 and rs == "finished":
+    if code == 0 and rs in ("finished", None):
         return "finished"
     if rs in ("diverged", "interrupted", "failed"):
         return rs
@@ -703,7 +718,7 @@ def _connect(scheduler, workers):
     from distributed import Client, LocalCluster
     if scheduler:
         try:
-            client = Client(scheduler, timeout="20s")
+            client = Client(scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError, ValueError) as e:
             raise SpecError([f"--scheduler {scheduler}: cannot connect ({type(e).__name__}: {e}); "
                              "expected a running dask scheduler, e.g. tcp://host:8786"])
@@ -785,18 +800,25 @@ def run_sweep(sweep_path, out, scheduler=None, workers=None, dry_run=False, quie
             say(f"[{done + skipped}/{len(sweep.variants)}] {futures[fut]['name']}: {r['status']} (exit "
                 f"{r['exit_code']}, {r['wall_time_s'] or 0:.1f} s) -> {r['folder']}")
             book.save()
-    except KeyboardInterrupt:
-        code = EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:          # Ctrl-C, or SIGTERM / SIGHUP (runner.Terminated)
+        code = getattr(exc, "exit_code", EXIT_INTERRUPTED)
         print("finger-sim sweep: interrupted; stopping the running variants (partial results kept)",
               file=sys.stderr)
         (out / STOP_FILE).write_text("stop\n")
         try:
-            from distributed import wait
-            pending = [f for f in futures if not f.done()]
-            wait(pending, timeout=40)
+            # the running variants stop within a second or two (the tasks poll the stop file);
+            # give up after 40 s, or at once when no worker is left (Ctrl-C in a terminal
+            # reaches the local cluster's workers too)
+            deadline = time.monotonic() + 40
+            while not all(f.done() for f in futures) and time.monotonic() < deadline:
+                if not client.nthreads():
+                    break
+                time.sleep(0.5)
             for f in futures:
                 if f.done():
                     _record(book, futures[f], f)
+            if all(f.done() for f in futures):
+                (out / STOP_FILE).unlink()
         except BaseException:
             pass
         for rec in book.records.values():
@@ -836,7 +858,7 @@ def _record(book, task, fut):
                                      "worker", "started") if k in res})
     if res.get("error"):
         rec["error"] = res["error"]
-    rec["status"] = _status_of(res)
+    rec["status"] = "interrupted" if res.get("not_started") else _status_of(res)
 
 
 # ----------------------------------------------------------------------------- command line
@@ -879,6 +901,17 @@ def main(argv=None) -> int:
     sub = ap.add_subparsers(dest="command", required=True)
     add_subcommands(sub)
     args = ap.parse_args(argv)
+    from .runner import _on_sigterm
+    old = {}
+    # as in finger_sim.cli.main: SIGTERM / SIGHUP end the sweep like Ctrl-C (running variants are
+    # stopped, sweep.json says interrupted); SIGINT is Python's even if started with it ignored
+    for sig, handler in ((signal.SIGTERM, _on_sigterm), (getattr(signal, "SIGHUP", None), _on_sigterm),
+                         (signal.SIGINT, signal.default_int_handler)):
+        if sig is not None:
+            try:
+                old[sig] = signal.signal(sig, handler)
+            except (ValueError, OSError):   # not in the main thread
+                pass
     try:
         return int(args.func(args) or 0)
     except SpecError as exc:
@@ -886,6 +919,12 @@ def main(argv=None) -> int:
         for pr in exc.problems:
             print(f"  {pr}", file=sys.stderr)
         return EXIT_INVALID
+    except KeyboardInterrupt as exc:        # before or after the cluster ran
+        print("finger-sim: interrupted", file=sys.stderr)
+        return getattr(exc, "exit_code", EXIT_INTERRUPTED)
+    finally:
+        for sig, handler in old.items():
+            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
 
 
 def _child_main(argv) -> int:

@@ -8,8 +8,9 @@ density:
   bone: 1.9      # g/cm^3, whole-bone density of phalanges (cortical ~1.9-2.0; cf. Dempster 1955)
   plate: 1.1     # g/cm^3, fibrocartilage
   slider: 1.0
-mass_scale: 1000        # quasi-static mass scaling (see finger_sim/finger/builder.py; 2.6x fewer
-                        # force evaluations than 100, same angles to ~0.5 deg at 6 mm excursion)
+mass_scale: 100         # quasi-static mass scaling (finger_sim/finger/builder.py). 1000 needs 2.6x fewer
+                        # evaluations but is underdamped: PIP and DIP then trade angle in ~8 deg
+                        # swings and a half-rate run differs by 8 deg; at 100 the curves are smooth
 # normal: smooth -- the P1->P2 direction on faceted, thin curved overlaps jitters sideways
 # (benchmarks/resolution.py); interpolated vertex normals give its smooth-surface limit.
 contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}

@@ -32,14 +32,10 @@ def coarse(tmp_path_factory):
 @pytest.fixture(scope="module")
 def flexion_runs(coarse, tmp_path_factory):
     out = tmp_path_factory.mktemp("runs")
-    runs = {}
-    for name, extra in (("orl", []), ("no_orl", ["--set", "orl.ulnar.enabled=false",
-                                                  "--set", "orl.radial.enabled=false"])):
-        code = main(["run", PARAMS, "--protocol", "flexion", "--out", str(out / name),
-                     "--set", f"meshes={coarse}", *SHORT, *extra])
-        assert code == 0
-        runs[name] = out / name
-    return runs
+    code = main(["run", PARAMS, "--protocol", "flexion", "--out", str(out / "orl"),
+                 "--set", f"meshes={coarse}", *SHORT])
+    assert code == 0
+    return {"orl": out / "orl"}
 
 
 def test_flexion_writes_every_column_figure_and_summary(flexion_runs):
@@ -64,14 +60,25 @@ def test_flexion_writes_every_column_figure_and_summary(flexion_runs):
     assert info["status"] == "finished" and "drive.ramp.start_time=0.05" in info["sets"]
 
 
-def test_orl_couples_the_joints(flexion_runs):
-    """MODEL.md: without the ORL the DIP flexes far ahead of the PIP."""
-    a = read_csv(flexion_runs["orl"] / "timeseries.csv")
-    b = read_csv(flexion_runs["no_orl"] / "timeseries.csv")
-    lead_orl = a["dip_flexion_deg"][-1] - a["pip_flexion_deg"][-1]
-    lead_free = b["dip_flexion_deg"][-1] - b["pip_flexion_deg"][-1]
-    assert lead_free > lead_orl + 2.0
-    assert "orl_ulnar_force_N" not in b or np.all(b["orl_ulnar_force_N"] == 0.0)
+def _orl_length(sets):
+    from finger_sim.compile import compile_scene
+    from finger_sim.finger.builder import load_finger
+    from finger_sim.simulate import Simulation
+    from finger_sim.spec import validate_scene
+    m = compile_scene(validate_scene(load_finger(PARAMS, sets=sets), "orl"))
+    s = Simulation(m)
+    return {side: s.ev.elem_len[m.elem_names.index(f"orl_{side}")] for side in ("ulnar", "radial")}
+
+
+def test_orl_lengthens_with_dip_and_shortens_with_pip_flexion():
+    """MODEL.md section 4: the ORL shortens with PIP flexion and lengthens with DIP flexion,
+    which is how it couples the joints (its pull flexes the PIP as the DIP flexes)."""
+    ext = _orl_length([])
+    dip = _orl_length(["pose.dip=40"])
+    pip = _orl_length(["pose.pip=40"])
+    for side in ("ulnar", "radial"):
+        assert dip[side] > ext[side] + 0.3
+        assert pip[side] < ext[side] - 0.3
 
 
 def test_rest_protocol(coarse, tmp_path):

@@ -167,7 +167,8 @@ def test_real_scheduler_with_two_worker_processes(tmp_path):
             fh.close()
 
 
-def test_unreachable_scheduler_is_invalid_input(tmp_path, capsys):
+def test_unreachable_scheduler_is_invalid_input(tmp_path, capsys, monkeypatch):
+    monkeypatch.setattr(sw, "CONNECT_TIMEOUT", "1s")
     f = scene_sweep(tmp_path)
     code = sw.main(["sweep", str(f), "--out", str(tmp_path / "o"), "--scheduler",
                     f"tcp://127.0.0.1:{_free_port()}", "-q"])
@@ -279,6 +280,10 @@ def test_grid_and_example_sweeps_list_their_variants(tmp_path, capsys):
                                             "orl_scale_1__fdp_k_4000", "orl_scale_1__fdp_k_5000"]
     assert s.variants[0].sets[0] == "protocols.flexion.end=12"
     assert s.argv(s.variants[0])[:7] == ["run", str(s.base), "--protocol", "flexion", "-q", "--t-end", "0.1"]
+    n = mc_file(tmp_path, {"base": "../params/finger.yaml", "grid": {"fdp.eps_star": [-0.5, 0.5, 1e-5]}}, "n.yaml")
+    s = sw.load_sweep(n, check_variants=False)
+    assert [v.name for v in s.variants] == ["fdp_eps_star_m0.5", "fdp_eps_star_0.5", "fdp_eps_star_1em05"]
+    assert s.variants[2].sets == ["fdp.eps_star=1e-05"]
 
 
 def test_add_subcommands_registers_sweep():
@@ -290,3 +295,33 @@ def test_add_subcommands_registers_sweep():
     assert (a.sweep, a.out, a.workers, a.dry_run, a.scheduler, a.func) == ("s.yaml", "o", 3, True, None, sw._sweep)
     with pytest.raises(SystemExit):
         p.parse_args(["sweep", "s.yaml", "--out", "o", "--workers", "0"])
+
+
+def test_terminated_sweep_stops_its_variants_and_leaves_them_to_rerun(tmp_path):
+    f = write_sweep(tmp_path, {"base": str(SOCKET), "t_end": 5.0, "variants": {"a": {}, "b": {}}})
+    out = tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    p = subprocess.Popen([sys.executable, "-m", "finger_sim.sweep", "sweep", str(f), "--out", str(out),
+                          "--workers", "1"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT, env=env,
+                         cwd=str(tmp_path))
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:      # until the first variant is simulating
+            rows = (out / "a" / "timeseries.csv").read_text().count("\n") if (out / "a" / "timeseries.csv").exists() else 0
+            if rows >= 3:
+                break
+            assert p.poll() is None, p.stdout.read().decode()
+            time.sleep(0.2)
+        p.terminate()
+        text = p.communicate(timeout=60)[0].decode()
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == 143, text
+    doc = read_sweep_json(out)
+    assert doc["status"] == "interrupted"
+    assert doc["variants"]["a"]["status"] == "interrupted" and doc["variants"]["b"]["status"] == "interrupted"
+    assert json.loads((out / "a" / "run.json").read_text())["status"] == "interrupted"
+    assert not (out / "b").exists()             # never started
+    assert sw.variant_state(out / "a", doc["variants"]["a"]["argv"][:-2]) == "incomplete"
+    assert not (out / sw.STOP_FILE).exists()

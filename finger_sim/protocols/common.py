@@ -77,14 +77,19 @@ def flexion_settings(params: dict, opts: dict) -> tuple[dict, float]:
     return p, t_end
 
 
-def full_flexion_stop(max_force):
-    """Stop once the FDP force passes max_force (N): the bones and ligaments have stopped
-    the motion (PROTOCOLS.md: full flexion is where contact and ligaments stop it)."""
+def full_flexion_stop(max_force, max_depth=0.2):
+    """Stop once the FDP force passes max_force (N) or a contact sinks deeper than max_depth
+    (mm): the bones and ligaments have stopped the motion (PROTOCOLS.md: full flexion is
+    where contact and ligaments stop it); pulling on would only press the joints apart."""
     def stop(sim):
         m = sim.m
         e = m.elem_names.index("fdp")
         if sim.ev.elem_tension[e] > max_force:
             return f"full flexion: FDP force {sim.ev.elem_tension[e]:.3g} N > {max_force:g} N"
+        k = int(np.argmax(sim.ev.pair_depth)) if len(m.pair_names) else -1
+        if k >= 0 and sim.ev.pair_depth[k] > max_depth:
+            return (f"full flexion: contact {m.pair_names[k]} depth {sim.ev.pair_depth[k]:.3g} mm > "
+                    f"{max_depth:g} mm")
         return None
     return stop
 

@@ -114,9 +114,14 @@ def protocol(ctx: Context) -> int:
     for it in range(max_iter + 1):
         code, data, info, _ = run_flexion(ctx, out=ctx.out / f"iteration_{it}", params=params,
                                           name=f"estimate-ligaments iteration {it}")
-        if code != 0 or len(data["t_s"]) < 3:
+        if len(data["t_s"]) < 3:
             print(f"estimate-ligaments: flexion run of iteration {it} ended with {info.get('status')}")
             break
+        if code != 0:
+            # the samples before a divergence still cover the range reached: use them
+            print(f"warning: iteration {it}: flexion {info.get('status')} at t = {info.get('t_reached_s', 0):.3g} s "
+                  f"({info.get('error', '')}); using its {len(data['t_s'])} samples")
+            code = 0
         est, warn = estimate_from_run(data, names)
         for n, (lr, lm, e, l0) in est.items():
             history.append({"iteration": it, "ligament": n, "l_rest_mm": lr, "l_max_mm": lm,
