@@ -80,3 +80,21 @@ def test_joint_angles_recover_a_cardan_rotation(flex, abd, rot):
     Rrel = Rotation.from_euler("ZYX", [-flex, abd, rot], degrees=True).as_matrix()
     f, a, r = joint_angles(Rp, Rp @ Rrel)
     assert (f, a, r) == pytest.approx((flex, abd, rot), abs=1e-9)
+
+
+def test_rest_pose_rest_lengths_give_quarter_eps_star_at_the_rest_pose():
+    """rest_lengths.mode=rest_pose: every ligament (not the FDP) has strain eps*/4 when the
+    finger is posed at its resting angles (PIP 30, DIP 15 deg), the mechanostat's rest."""
+    from finger_sim.compile import compile_scene
+    from finger_sim.simulate import Simulation
+    from finger_sim.spec import validate_scene
+    sets = ["rest_lengths.mode=rest_pose", "pose.pip=30", "pose.dip=15"]
+    m = compile_scene(validate_scene(load_finger(PARAMS, sets=sets), "rest"))
+    s = Simulation(m)
+    ext = compile_scene(validate_scene(load_finger(PARAMS), "ext"))
+    for e, name in enumerate(m.elem_names):
+        strain = (s.ev.elem_len[e] - m.elem_l0[e]) / m.elem_l0[e]
+        if name == "fdp":
+            assert m.elem_l0[e] == pytest.approx(ext.elem_l0[ext.elem_names.index("fdp")])
+        else:
+            assert strain == pytest.approx(m.elem_eps_star[e] / 4.0, rel=1e-6), name

@@ -54,7 +54,7 @@ def _world(assembly, body, p):
 
 FINGER_KEYS = {"name", "kind", "meshes", "density", "mass_scale", "contact", "integrator", "limits",
                "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds",
-               "gravity", "protocols", "fdp_force", "estimates", "pose"}
+               "gravity", "protocols", "fdp_force", "estimates", "pose", "rest_lengths"}
 ELEMENT_KEYS = {"type", "k", "eps_star", "enabled", "scale", "rest_length", "damping"}
 
 
@@ -169,10 +169,13 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
                       "joint": "fdp_slide", **d})
     scene["loads"] = loads
     at = {"bodies": {b: {"position": v["position"]} for b, v in bodies.items()}}
+    scene["_explicit_rest"] = {n for n, e in elements.items() if isinstance(e.get("rest_length"), (int, float))}
     for e in elements.values():
         if not isinstance(e.get("rest_length"), (int, float)):
             # rest lengths belong to the extended assembly, whatever pose the run starts in
             e["rest_length"] = _path_length(at, e["points"])
+    _rest_pose_lengths(scene, finger, assembly, lm, source)
+    scene.pop("_explicit_rest")
     _pose(scene, finger, assembly, lm, source)
     return scene
 
@@ -214,20 +217,12 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
     return best
 
 
-def _pose(scene, finger, assembly, lm, source):
-    """Start flexed: `pose: {pip: deg, dip: deg}` (welds default to their angle). The bones
-    distal to a joint turn about its axis centre (a landmark), about -z: flexion positive."""
+def _pose_transforms(scene, assembly, lm, pose, source):
+    """Rigid transform (R, t) per body (world point -> R p + t) that flexes the PIP and DIP
+    by pose[j] degrees from the assembly, plates seated on their heads."""
     import numpy as np
-    from ..quat import quat_from_mat, quat_mul
-    pose = {j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()}
-    for j, a in (finger.get("pose") or {}).items():
-        if j not in JOINT_BONES or not isinstance(a, (int, float)):
-            raise SpecError([f"{source}: pose.{j}: expected pip or dip with an angle in degrees"])
-        pose[j] = float(a)
-    if not any(pose.values()):
-        return
-    bodies, joints = scene["bodies"], scene["joints"]
-    T = {b: (np.eye(3), np.zeros(3)) for b in bodies}       # world point -> R p + t
+    bodies = scene["bodies"]
+    T = {b: (np.eye(3), np.zeros(3)) for b in bodies}
     distal = {"pip": ("mp", "vp_pip", "dp", "vp_dip"), "dip": ("dp", "vp_dip")}
     centre = {"pip": np.array(_world(assembly, "pp", lm.get("pp", "pip_axis_center", f"{source}: pose"))),
               "dip": np.array(_world(assembly, "mp", lm.get("mp", "dip_axis_center", f"{source}: pose")))}
@@ -245,6 +240,48 @@ def _pose(scene, finger, assembly, lm, source):
     for j, plate in (("pip", "vp_pip"), ("dip", "vp_dip")):
         if plate in bodies and any(pose.get(k) for k in ("pip", "dip")):
             T[plate] = _seat_plate(bodies, scene["joints"][f"{plate}_hinge"], plate, JOINT_BONES[j][0], T)
+    return T
+
+
+def _rest_pose_lengths(scene, finger, assembly, lm, source):
+    """rest_lengths: {mode: rest_pose, pip: 30, dip: 15}: l0 of every ligament (not the FDP) without an
+    explicit rest_length so that its strain at that pose is eps*/4 (the mechanostat's
+    resting strain, MODEL.md section 3, with the table's eps*): l0 = l_rest / (1 + eps*/4).
+    The default, mode extended, takes the length at the extended assembly (zero strain)."""
+    import numpy as np
+    rl = finger.get("rest_lengths") or {}
+    if rl.get("mode", "extended") == "extended":
+        return
+    if rl.get("mode") != "rest_pose":
+        raise SpecError([f"{source}: rest_lengths.mode: found {rl.get('mode')!r}; expected extended or rest_pose"])
+    pose = {"pip": float(rl.get("pip", 30.0)), "dip": float(rl.get("dip", 15.0))}
+    T = _pose_transforms(scene, assembly, lm, pose, source)
+    bodies = scene["bodies"]
+    for name, e in scene["elements"].items():
+        if e.get("type") != "ligament" or name == "fdp" or name in scene.get("_explicit_rest", ()):
+            continue
+        w = []
+        for p in e["points"]:
+            R, t = T[p["body"]]
+            w.append(R @ (np.array(bodies[p["body"]]["position"], float) + np.array(p["point"], float)) + t)
+        L = float(sum(np.linalg.norm(b - a) for a, b in zip(w[:-1], w[1:])))
+        e["rest_length"] = L / (1.0 + float(e["eps_star"]) / 4.0)
+
+
+def _pose(scene, finger, assembly, lm, source):
+    """Start flexed: `pose: {pip: deg, dip: deg}` (welds default to their angle). The bones
+    distal to a joint turn about its axis centre (a landmark), about -z: flexion positive."""
+    import numpy as np
+    from ..quat import quat_from_mat, quat_mul
+    pose = {j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()}
+    for j, a in (finger.get("pose") or {}).items():
+        if j not in JOINT_BONES or not isinstance(a, (int, float)):
+            raise SpecError([f"{source}: pose.{j}: expected pip or dip with an angle in degrees"])
+        pose[j] = float(a)
+    if not any(pose.values()):
+        return
+    bodies, joints = scene["bodies"], scene["joints"]
+    T = _pose_transforms(scene, assembly, lm, pose, source)
     for b, (R, t) in T.items():
         if not np.allclose(R, np.eye(3)):
             body = bodies[b]
