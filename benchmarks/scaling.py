@@ -1,10 +1,10 @@
 """Contact cost and accuracy vs mesh resolution at one pose (issue: cost follows the patch).
 
-    python benchmarks/scaling.py [--resolutions 8,16,32,64,128]
+    python benchmarks/scaling.py [--resolutions 12,24,48,96]
 
 For each resolution the parametric bones are regenerated (finger-sim make-geometry
 --resolution N), the finger is posed at PIP 45 deg, DIP 30 deg, and MP / DP are pushed
-0.12 mm (MP) and 0.2 mm (DP) along the distal bone's long axis, past the joint clearance,
+0.2 mm along the distal bone's long axis, past the joint clearance,
 into the heads. Printed per resolution: triangles per bone, median microseconds per
 evaluation of the PIP and DIP pairs, overlap volume and force of each (they should
 converge as the mesh is refined).
@@ -34,7 +34,7 @@ def pushed_model(mesh_dir, push=0.12):
     # every body distal to the joint, and the hinge anchors on them, move with it
     moved = {"mp": ("mp", "dp", "vp_pip", "vp_dip"), "dp": ("dp", "vp_dip")}
     shift = {b: np.zeros(3) for b in scene["bodies"]}
-    for b, clear in (("mp", 0.0), ("dp", 0.08)):
+    for b, clear in (("mp", 0.08), ("dp", 0.08)):
         R = quat_to_mat(np.array(scene["bodies"][b]["quaternion"], float))
         d = -(clear + push) * (R @ np.array([1.0, 0.0, 0.0]))
         for o in moved[b]:
@@ -53,7 +53,7 @@ def main():
     from finger_sim.dynamics import Evaluation, rotations
     from finger_sim.geometry.parametric import make_geometry
     ap = argparse.ArgumentParser()
-    ap.add_argument("--resolutions", default="8,16,32,64,128")
+    ap.add_argument("--resolutions", default="12,24,48,96")
     args = ap.parse_args()
     print(f"{'res':>4} {'tris PP':>8} {'tris MP':>8} | {'pip us':>8} {'V mm3':>10} {'F N':>8} | "
           f"{'dip us':>8} {'V mm3':>10} {'F N':>8}")
