@@ -2,18 +2,23 @@
 
 A quasi-static protocol (a slow tendon pull, a force hold) is a sequence of equilibria.
 At pseudo-time t (which only schedules the drives and tables) every free body satisfies
-    f_b(t, x, q) = 0 (N),   tau_b(t, x, q) = 0 (N mm, about the COM)
-with all velocities zero, so inertia and damping vanish and nothing depends on masses
-or on the ramp rate. Unknowns per free body: a displacement d = (dx mm, world rotation
-vector rad). Each solve is Levenberg-Marquardt on Newton's equations with the stiffness
-K = -dF/dd assembled from the elements (jacobian.py, static=True):
-    (K + lam D) d = F,   D = diag(K) (floored),   |d_i| <= max_move
-lam shrinks after an accepted update (lower residual) and grows after a rejected one, so
-the iteration is Newton near the solution and a damped descent far from it, and it stays
-well defined where a body has no stiffness yet (slack ligaments, open contact).
-Converged: every |f| <= force_tol and |tau| <= torque_tol. The path is followed in
-increments of static_dt with a secant predictor (the last increment's displacement,
-scaled), halved when a solve fails and grown again after fast ones.
+    f_b(t, x, q) - c D (x - x_pred) = 0 (N),   tau_b(t, x, q) - ... = 0 (N mm, about the COM)
+with all velocities zero, so inertia and damping vanish and nothing depends on masses or
+on the ramp rate. c (`stabilization`, N/mm, default 0.5) is a weak spring to the pose
+predicted from the previous increments (secant): like Abaqus's contact stabilisation it
+keeps a body with no stiffness yet well posed; its largest force is kept in stab_force.
+Unknowns per free body: d = (COM translation mm, world rotation vector rad), applied as
+the SE(3) exponential so a hinge anchor on the screw axis stays put. Each solve is
+Levenberg-Marquardt: (K + c D + lam D) d = r with K the element stiffness (jacobian.py,
+static=True) plus the contact stiffness by finite differences of each pair (it carries
+the geometric stiffness of the turning normals, which centres a ball in its socket),
+D = diag(1, 1, 1, r^2, r^2, r^2) per body (r its radius), lam raised until no point
+moves more than max_move mm, an update kept only if r^T D^-1 r falls (after one
+second-order correction). Converged: every |f| <= force_tol and |tau| <= torque_tol.
+Measured: the ball in its socket (10 N) rests at 0.009997 mm, centred to 4e-5 mm, in
+0.5 s (the dynamic run takes 9 s). Limits: on the finger, bones float until the tendon
+seats them and the faceted contact force has kinks; the solves stall there, so the
+finger protocols use the dynamic integrator.
 """
 from __future__ import annotations
 
