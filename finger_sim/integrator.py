@@ -1,4 +1,4 @@
-"""Implicit theta-method for free rigid bodies, Newton with a finite-difference Jacobian.
+"""Implicit theta-method for free rigid bodies, Newton with an assembled Jacobian.
 
 Why implicit: contact K = 1000 N/mm on bones of a few grams has a period of ~0.4 ms
 and penalty joints are stiffer still, so an explicit scheme needs ~1e-5 s steps. The
@@ -11,10 +11,11 @@ rad/s). With u_bar = (1 - theta) u_n + theta u_{n+1}:
 The rotational balance is written for the world angular momentum, so a torque-free
 body keeps it exactly (to the Newton tolerance). theta = 1 (implicit Euler, L-stable)
 is the default for the stiff finger; theta = 0.5 (trapezoidal) conserves the energy
-of linear oscillators, for dynamic checks. The Jacobian dr/du comes from one residual
-per degree of freedom (finite differences) and is reused while Newton converges fast;
-a failed step is retried at dt/4, a fast one grows dt by 1.5 up to dt_max. No mass or
-time scaling is applied: quasi-static runs are slow ramps with physical masses.
+of linear oscillators, for dynamic checks. The Jacobian dr/du is assembled from the
+elements (jacobian.py, one numba kernel, rebuilt every iteration) or, with
+jacobian: fd, from one residual per degree of freedom. A failed step is retried at
+dt/4, a fast one grows dt by 1.5 up to dt_max. The integrator scales nothing; the finger
+builder scales its masses (mass_scale, params/finger.yaml) for quasi-static pulls.
 """
 from __future__ import annotations
 
