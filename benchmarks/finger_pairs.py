@@ -1,7 +1,7 @@
 """Contact cost of the default finger: its contact pairs at a realistic pose (t = 0.02 s,
 bones pressed by a small tendon pull and the plate forces). Prints the median
-microseconds of each pair's `pair_contact`, of one full `dynamics.evaluate`, and each
-pair's result (force, depth, volume) so a change in results is visible.
+microseconds of each pair's contact (`dynamics.pair_loads`), of one full
+`dynamics.evaluate`, and each pair's result (force, depth, volume) so a change in results is visible.
 
     python benchmarks/finger_pairs.py [--state /tmp/finger_state.npz]
 
@@ -14,8 +14,7 @@ import os
 import numpy as np
 
 from finger_sim.compile import compile_scene
-from finger_sim.contact.law import pair_contact
-from finger_sim.dynamics import evaluate
+from finger_sim.dynamics import evaluate, pair_loads
 from finger_sim.finger.builder import load_finger
 from finger_sim.simulate import Simulation
 from finger_sim.spec import validate_scene
@@ -42,16 +41,12 @@ def main():
     evaluate(m, t, x, q, v, w, ev, arrays)   # fills ev.rot
     total = 0.0
     for p, name in enumerate(m.pair_names):
-        i1, i2 = m.pair_b1[p], m.pair_b2[p]
         f = np.zeros_like(ev.f)
         tau = np.zeros_like(ev.tau)
         pieces = np.zeros_like(ev.pair_pieces[p])
 
         def call():
-            return pair_contact(arrays[m.body_mesh[i1]], arrays[m.body_mesh[i2]], i1, i2,
-                                m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
-                                m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, ev.rot, v, w,
-                                f, tau, pieces)
+            return pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, pieces)
         us = 1e6 * median_seconds(call, args.n)
         total += us
         npc, status, ftot, depth, vol, _ = call()

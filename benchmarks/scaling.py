@@ -49,8 +49,7 @@ def pushed_model(mesh_dir, push=0.12):
 
 def main():
     from _timing import median_seconds
-    from finger_sim.contact.law import pair_contact
-    from finger_sim.dynamics import Evaluation, rotations
+    from finger_sim.dynamics import Evaluation, pair_loads, rotations
     from finger_sim.geometry.parametric import make_geometry
     ap = argparse.ArgumentParser()
     ap.add_argument("--resolutions", default="12,24,48,96")
@@ -68,14 +67,11 @@ def main():
         out = []
         for pn in ("pip", "dip"):
             p = m.pair_names.index(pn)
-            i1, i2 = m.pair_b1[p], m.pair_b2[p]
             f = np.zeros_like(x)
             tau = np.zeros_like(x)
 
             def call():
-                return pair_contact(arrays[m.body_mesh[i1]], arrays[m.body_mesh[i2]], i1, i2, m.pair_k[p],
-                                    m.pair_e[p], m.pair_c[p], 0.0, 1.0, m.pair_grid[p], m.pair_normal[p],
-                                    m.pair_dmax[p], x, ev.rot, v, w, f, tau, ev.pair_pieces[p])
+                return pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, ev.pair_pieces[p])
             r = call()
             t = median_seconds(call, 15)
             out.append((1e6 * t, r[4], r[2]))

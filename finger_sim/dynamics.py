@@ -85,11 +85,17 @@ def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None):
     if mesh_arrays is None:
         mesh_arrays = [mm.arrays() for mm in m.meshes]
     for p in range(len(m.pair_names)):
-        i1, i2 = m.pair_b1[p], m.pair_b2[p]
-        res = pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
-                           m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
-                           m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, ev.rot, v, w, ev.f, ev.tau,
-                           ev.pair_pieces[p])
+        res = pair_loads(m, p, mesh_arrays, x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p])
         (ev.pair_npieces[p], ev.pair_status[p], ev.pair_force[p], ev.pair_depth[p],
          ev.pair_volume[p], ev.pair_energy[p]) = res
     return ev
+
+
+def pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces_out):
+    """Contact pair p's loads added into f, tau with the model's law parameters;
+    returns pair_contact's (npieces, status, force N, depth mm, volume mm^3, energy N mm)."""
+    m = model
+    i1, i2 = m.pair_b1[p], m.pair_b2[p]
+    return pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
+                        m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
+                        m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, rot, v, w, f, tau, pieces_out)

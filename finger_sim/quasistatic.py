@@ -24,8 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contact.law import pair_contact
 from .contact.volume import MAX_PIECES, PIECE_COLS
+from .dynamics import pair_loads
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 from .simulate import Simulation, SimulationDiverged
 
@@ -151,9 +151,8 @@ class QuasiStaticSimulation(Simulation):
             def wrench(xx, rr):
                 f = np.zeros_like(x)
                 tau = np.zeros_like(x)
-                pair_contact(arrays[m.body_mesh[i1]], arrays[m.body_mesh[i2]], i1, i2, m.pair_k[p], m.pair_e[p],
-                             0.0, 0.0, 1.0, m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], xx, rr, zero, zero,
-                             f, tau, self._scratch)
+                # at rest: no damping or friction force whatever the pair's C and mu
+                pair_loads(m, p, arrays, xx, rr, zero, zero, f, tau, self._scratch)
                 w = np.zeros(self.ndof)
                 for b in (i1, i2):
                     if col[b] >= 0:
