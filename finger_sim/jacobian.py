@@ -93,6 +93,14 @@ def _perp(n):
 
 
 @njit(cache=True)
+def _add_outer(J, idx, g, cnt, s):
+    """J[idx, idx] += s g g^T over the first cnt entries (the rows' nonzero dofs)."""
+    for u in range(cnt):
+        for w_ in range(cnt):
+            J[idx[u], idx[w_]] += s * g[u] * g[w_]
+
+
+@njit(cache=True)
 def _add_row(J, col, i, ri, j, rj, n, s):
     """J += s G^T G for the relative velocity along n of point rj (on j) w.r.t. ri (on i)."""
     if s == 0.0:
@@ -122,9 +130,7 @@ def _add_row(J, col, i, ri, j, rj, n, s):
             idx[cnt] = cj + 3 + a
             g[cnt] = tj[a]
             cnt += 1
-    for u in range(cnt):
-        for w_ in range(cnt):
-            J[idx[u], idx[w_]] += s * g[u] * g[w_]
+    _add_outer(J, idx, g, cnt, s)
 
 
 @njit(cache=True)
@@ -144,9 +150,7 @@ def _add_rot(J, col, i, j, e, s):
             idx[cnt] = col[j] + 3 + a
             g[cnt] = e[a]
             cnt += 1
-    for u in range(cnt):
-        for w_ in range(cnt):
-            J[idx[u], idx[w_]] += s * g[u] * g[w_]
+    _add_outer(J, idx, g, cnt, s)
 
 
 @njit(cache=True)
@@ -230,9 +234,7 @@ def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
         s_tot = scale(dT, cd)
         if s_tot != 0.0:
             nz = np.nonzero(gtot)[0]
-            for u_ in nz:
-                for w_ in nz:
-                    J[u_, w_] += s_tot * gtot[u_] * gtot[w_]
+            _add_outer(J, nz, gtot[nz], nz.shape[0], s_tot)
     # penalty joints
     for jn in range(jtype.shape[0]):
         i = jb1[jn]
