@@ -8,18 +8,17 @@ from __future__ import annotations
 
 import argparse
 import logging
-import os
 import signal
 import sys
 import time
 import warnings
-from contextlib import contextmanager
 from pathlib import Path
 
 from . import __version__
 
 log = logging.getLogger("finger_sim")
 
+from .argtypes import positive_seconds
 from .runner import (EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK,  # noqa: F401
                      EXIT_TERMINATED, Terminated, _on_sigterm)
 
@@ -51,16 +50,6 @@ GEOMETRY_EXAMPLES = {
 
 GEOMETRY_HELP = {"make-geometry": "generate the parametric bone meshes, landmarks and assembly",
                  "show-geometry": "PNG views of a mesh folder with labelled landmarks"}
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a number of seconds")
-    if not v > 0 or v == float("inf"):
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a positive number of seconds")
-    return v
 
 
 def _mesh_files(spec) -> list:
@@ -134,7 +123,7 @@ def build_parser(geometry: bool = True) -> argparse.ArgumentParser:
                        epilog=RUN_EXAMPLE, formatter_class=raw)
     r.add_argument("scene", help="scene YAML file")
     r.add_argument("--out", required=True, help="output folder (created if needed)")
-    r.add_argument("--t-end", type=_positive_float, default=None, help="simulated time, s (default: from the YAML)")
+    r.add_argument("--t-end", type=positive_seconds, default=None, help="simulated time, s (default: from the YAML)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     r.add_argument("--protocol", default=None,
                    help="finger protocol (flexion, rest, estimate-ligaments, ...; default flexion for a "

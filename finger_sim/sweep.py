@@ -64,6 +64,7 @@ import threading
 import time
 from pathlib import Path
 
+from .argtypes import positive_int
 from .io import write_json_atomic
 from .spec import SpecError, _show
 
@@ -874,21 +875,11 @@ def add_subcommands(sub) -> None:
     p.add_argument("--out", required=True, help="output folder: OUT/NAME per variant, OUT/sweep.json")
     p.add_argument("--scheduler", default=None, metavar="tcp://HOST:PORT",
                    help="address of a running dask scheduler (default: a local cluster)")
-    p.add_argument("--workers", type=_positive_int, default=None, metavar="N",
+    p.add_argument("--workers", type=positive_int, default=None, metavar="N",
                    help="local cluster worker processes (default: all cores)")
     p.add_argument("--dry-run", action="store_true", help="list the variants and their edits; run nothing")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
     p.set_defaults(func=_sweep)
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a positive integer")
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a positive integer")
-    return v
 
 
 def _sweep(args) -> int:
@@ -897,34 +888,10 @@ def _sweep(args) -> int:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="finger-sim", description="finger_sim parameter sweeps")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    args = ap.parse_args(argv)
-    from .runner import _on_sigterm
-    old = {}
-    # as in finger_sim.cli.main: SIGTERM / SIGHUP end the sweep like Ctrl-C (running variants are
-    # stopped, sweep.json says interrupted); SIGINT is Python's even if started with it ignored
-    for sig, handler in ((signal.SIGTERM, _on_sigterm), (getattr(signal, "SIGHUP", None), _on_sigterm),
-                         (signal.SIGINT, signal.default_int_handler)):
-        if sig is not None:
-            try:
-                old[sig] = signal.signal(sig, handler)
-            except (ValueError, OSError):   # not in the main thread
-                pass
-    try:
-        return int(args.func(args) or 0)
-    except SpecError as exc:
-        print(f"finger-sim: invalid input ({len(exc.problems)} problem(s)):", file=sys.stderr)
-        for pr in exc.problems:
-            print(f"  {pr}", file=sys.stderr)
-        return EXIT_INVALID
-    except KeyboardInterrupt as exc:        # before or after the cluster ran
-        print("finger-sim: interrupted", file=sys.stderr)
-        return getattr(exc, "exit_code", EXIT_INTERRUPTED)
-    finally:
-        for sig, handler in old.items():
-            signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+    """`python -m finger_sim.sweep sweep ...`: the finger-sim command line (its signal
+    handling, error report and exit codes)."""
+    from .cli import main as cli_main
+    return cli_main(argv)
 
 
 def _child_main(argv) -> int:

@@ -7,7 +7,7 @@
 `add_subcommands(sub)` registers both on the finger_sim CLI's subparsers object; the module
 can also be run directly (python -m finger_sim.viz.commands animate out/socket).
 Invalid input (no run.json, missing scene file, bad --views) raises spec.SpecError, which
-the finger_sim CLI reports with exit code 2; `main` here does the same.
+the finger_sim CLI reports with exit code 2 (`main` here is that CLI).
 """
 from __future__ import annotations
 
@@ -15,6 +15,8 @@ import argparse
 import sys
 import time
 from pathlib import Path
+
+from ..argtypes import positive_float, positive_int
 
 ANIMATE_EXAMPLE = """examples:
   finger-sim animate out/socket                       # out/socket/animation.gif (+ .mp4 with ffmpeg)
@@ -25,26 +27,6 @@ REPORT_EXAMPLE = """examples:
   finger-sim report out/socket --out report.html      # report.html + report.md
   finger-sim report out/run_a out/run_b --out compare/report.html
 """
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a whole number >= 1")
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a whole number >= 1")
-    return v
-
-
-def _positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a positive number")
-    if not 0 < v < float("inf"):
-        raise argparse.ArgumentTypeError(f"found {text!r}; expected a positive number")
-    return v
 
 
 def add_subcommands(sub) -> None:
@@ -59,14 +41,14 @@ def add_subcommands(sub) -> None:
     a.add_argument("--views", default="lateral,dorsal,oblique",
                    help="comma-separated views: lateral, dorsal, palmar, oblique or ELEV:AZIM "
                         "(default lateral,dorsal,oblique)")
-    a.add_argument("--fps", type=_positive_float, default=10.0, help="frames per second (default 10)")
-    a.add_argument("--every", type=_positive_int, default=1, help="use every N-th sample (default 1; the last "
+    a.add_argument("--fps", type=positive_float, default=10.0, help="frames per second (default 10)")
+    a.add_argument("--every", type=positive_int, default=1, help="use every N-th sample (default 1; the last "
                                                                   "sample is always included)")
     a.add_argument("--mp4", action=argparse.BooleanOptionalAction, default=None,
                    help="also write an MP4 (needs ffmpeg on PATH; default: when ffmpeg is found)")
     a.add_argument("--max-faces", type=int, default=4000, help="decimate meshes above this many triangles "
                                                                "for drawing (default 4000; 0 = never)")
-    a.add_argument("--dpi", type=_positive_int, default=80, help="frame resolution (default 80)")
+    a.add_argument("--dpi", type=positive_int, default=80, help="frame resolution (default 80)")
     a.add_argument("--vtk", action="store_true", help="also write DIR/vtk/<body>_<k>.vtp, elements_<k>.vtp "
                                                      "and run.pvd (ParaView time series)")
     a.add_argument("--vtk-binary", action="store_true", help="VTK arrays as inline base64 instead of ASCII")
@@ -135,18 +117,9 @@ def _report(args) -> int:
 
 
 def main(argv=None) -> int:
-    from ..spec import SpecError
-    ap = argparse.ArgumentParser(prog="finger-sim", description="finger_sim post-processing tools")
-    sub = ap.add_subparsers(dest="command", required=True)
-    add_subcommands(sub)
-    args = ap.parse_args(argv)
-    try:
-        return int(args.func(args) or 0)
-    except SpecError as exc:
-        print(f"finger-sim: invalid input ({len(exc.problems)} problem(s)):", file=sys.stderr)
-        for pr in exc.problems:
-            print(f"  {pr}", file=sys.stderr)
-        return 2
+    """`python -m finger_sim.viz.commands animate|report ...`: the finger-sim command line."""
+    from ..cli import main as cli_main
+    return cli_main(argv)
 
 
 if __name__ == "__main__":
