@@ -154,17 +154,15 @@ def mesh_dir(ctx: Context) -> Path:
 def load_landmarks(ctx: Context):
     """(assembly dict, {body: {landmark: np.array(3)}}) from the model's mesh folder."""
     import yaml
+
+    from ..finger.builder import Landmarks
     d = mesh_dir(ctx)
     path = d / "assembly.yaml"
     if not path.is_file():
         raise SpecError([f"{ctx.params_path}: meshes: {d} has no assembly.yaml"])
     assembly = yaml.safe_load(path.read_text())
-    lms = {}
-    for body, entry in assembly["bodies"].items():
-        f = d / entry["landmarks"]
-        pts = yaml.safe_load(f.read_text())["landmarks"]
-        lms[body] = {k: np.asarray(v, dtype=float) for k, v in pts.items()}
-    return assembly, lms
+    lms = Landmarks(d, assembly).points
+    return assembly, {b: {k: np.asarray(v, dtype=float) for k, v in pts.items()} for b, pts in lms.items()}
 
 
 # ------------------------------------------------------------------ P2 fha

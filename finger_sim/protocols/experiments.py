@@ -6,7 +6,6 @@ import copy
 import csv
 
 import numpy as np
-import yaml
 
 from ..quat import quat_to_mat
 from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_summary
@@ -161,46 +160,26 @@ def orl_sweep(ctx: Context) -> int:
 
 
 # --- P10 acl-length
-def acl_lengths(ctx: Context, data, params) -> dict:
+def acl_lengths(ctx: Context, data) -> dict:
     """ACL palmar segment lengths (mm) per sample, per side: proximal-bone ACL origin to the
-    plate's lateral margin (landmark acl_palmar_<side>), from the recorded poses."""
-    mesh_dir = (ctx.params_path.parent / params.get("meshes", "../meshes")).resolve()
-    lm = {b: yaml.safe_load((mesh_dir / f"{b}_landmarks.yaml").read_text())["landmarks"] for b in ("pp", "vp_pip")}
-    out = {}
-    for side in ("ulnar", "radial"):
-        a = np.array(lm["pp"][f"acl_origin_{side}"])
-        b = np.array(lm["vp_pip"][f"acl_palmar_{side}"])
-        pa = _posed(data, "pp", a)
-        pb = _posed(data, "vp_pip", b)
-        out[side] = np.linalg.norm(pb - pa, axis=1)
-    return out
-
-
-def _posed(data, body, p):
-    n = len(data["t_s"])
-    pts = np.empty((n, 3))
-    for i in range(n):
-        o = np.array([data[f"{body}_{c}_mm"][i] for c in "xyz"])
-        q = np.array([data[f"{body}_q{c}"][i] for c in "wxyz"])
-        pts[i] = quat_to_mat(q) @ p + o
-    return pts
+    plate's lateral margin (landmark acl_palmar_<side>), from the recorded poses (PP frame)."""
+    from .analyses import load_landmarks, relative_pose
+    from ..analysis.fha import quat_to_matrix
+    _, lm = load_landmarks(ctx)
+    q, x = relative_pose(data, "pp", "vp_pip")
+    R = quat_to_matrix(q)
+    return {side: np.linalg.norm(x + R @ lm["vp_pip"][f"acl_palmar_{side}"] - lm["pp"][f"acl_origin_{side}"],
+                                 axis=1)
+            for side in ("ulnar", "radial")}
 
 
 def acl_length(ctx: Context) -> int:
     """From a flexion run (--from DIR, else one is simulated): ACL palmar length vs PIP per
     side, elongation relative to the 30 deg length, and the 'continuous ACL' (ulnar + radial
     + 13 mm across the plate) as one length."""
-    from ..io import read_csv
-    from ..spec import SpecError
-    if ctx.from_dir is not None:
-        f = ctx.from_dir / "timeseries.csv"
-        if not f.exists():
-            raise SpecError([f"--from {ctx.from_dir}: no timeseries.csv; expected a flexion run folder"])
-        data = read_csv(f)
-    else:
-        _, data, _, _ = run_flexion(ctx, out=ctx.out / "flexion")
-    ctx.out.mkdir(parents=True, exist_ok=True)
-    L = acl_lengths(ctx, data, ctx.params)
+    from .analyses import load_run, pose_columns, write_table
+    data, _ = load_run(ctx, ["pip_flexion_deg"] + pose_columns("vp_pip"), "acl-length")
+    L = acl_lengths(ctx, data)
     pip = data["pip_flexion_deg"]
     cont = L["ulnar"] + L["radial"] + float(ctx.protocol_options("acl-length").get("across_plate_mm", 13.0))
     s = {}
@@ -209,9 +188,8 @@ def acl_length(ctx: Context) -> int:
         s[f"{name}_length_at_30_mm"] = l30
         s[f"{name}_elongation_max_pct"] = float(100 * (np.max(arr) / l30 - 1)) if np.isfinite(l30) else None
         s[f"{name}_elongation_min_pct"] = float(100 * (np.min(arr) / l30 - 1)) if np.isfinite(l30) else None
-    _write_rows(ctx.out / "acl_length.csv", [{"pip_flexion_deg": float(a), "acl_ulnar_mm": float(u),
-                                              "acl_radial_mm": float(r), "acl_continuous_mm": float(c)}
-                                             for a, u, r, c in zip(pip, L["ulnar"], L["radial"], cont)])
+    write_table(ctx.out / "acl_length.csv", {"pip_flexion_deg": pip, "acl_ulnar_mm": L["ulnar"],
+                                            "acl_radial_mm": L["radial"], "acl_continuous_mm": cont})
     line_plot(ctx.out / "acl_length_vs_pip.png", [pip, pip], [L["ulnar"], L["radial"]], ["ulnar", "radial"],
               "PIP flexion (deg)", "ACL palmar length (mm)", "ACL palmar segment length")
     write_summary(ctx.out, s)

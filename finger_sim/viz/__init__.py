@@ -22,6 +22,8 @@ from pathlib import Path
 
 import numpy as np
 
+from ..analysis.fha import quat_to_matrix  # batched (..., 4) -> (..., 3, 3)
+
 __all__ = ["RunData", "load_run_info", "resolve_run_file", "run_scene_path", "load_run_model",
            "load_run_data", "quat_to_matrix", "posed_vertices", "element_points", "element_user_points"]
 
@@ -153,23 +155,6 @@ def load_run_data(run_dir, model) -> RunData:
                 a[:, e] = cols[f"{name}_{suffix}"]
         return a
     return RunData(t, origin, quat, elem("force_N"), elem("length_mm"), elem("strain"), cols)
-
-
-def quat_to_matrix(q) -> np.ndarray:
-    """Unit quaternion(s) wxyz (..., 4) -> rotation matrices (..., 3, 3) (active, body -> world)."""
-    q = np.asarray(q, float)
-    w, x, y, z = q[..., 0], q[..., 1], q[..., 2], q[..., 3]
-    R = np.empty(q.shape[:-1] + (3, 3))
-    R[..., 0, 0] = 1 - 2 * (y * y + z * z)
-    R[..., 0, 1] = 2 * (x * y - z * w)
-    R[..., 0, 2] = 2 * (x * z + y * w)
-    R[..., 1, 0] = 2 * (x * y + z * w)
-    R[..., 1, 1] = 1 - 2 * (x * x + z * z)
-    R[..., 1, 2] = 2 * (y * z - x * w)
-    R[..., 2, 0] = 2 * (x * z - y * w)
-    R[..., 2, 1] = 2 * (y * z + x * w)
-    R[..., 2, 2] = 1 - 2 * (x * x + y * y)
-    return R
 
 
 def pose(data: RunData, b: int, k: int):
