@@ -108,6 +108,21 @@ def write_summary(out: Path, summary: dict):
     write_json_atomic(Path(out) / "summary.json", _clean(summary))
 
 
+def write_rows(path, rows, fields=None):
+    """CSV of a list of dicts (one row each); header `fields` or the first row's keys."""
+    import csv
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fields = fields or (list(rows[0]) if rows else None)
+    if fields is None:
+        path.write_text("")
+        return
+    with open(path, "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=fields)
+        w.writeheader()
+        w.writerows(rows)
+
+
 def print_table(rows, cols, fmt=None):
     fmt = fmt or {}
     w = [max(len(c), 10) for c in cols]

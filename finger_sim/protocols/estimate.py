@@ -20,14 +20,13 @@ DIR/estimation.csv with every iteration.
 from __future__ import annotations
 
 import copy
-import csv
 from pathlib import Path
 
 import numpy as np
 import yaml
 
 from ..forces.ligament import estimate_parameters
-from .common import Context, print_table, write_summary
+from .common import Context, print_table, write_rows, write_summary
 from .flexion import run_flexion
 
 REST_DEG = {"pip": 30.0, "dip": 15.0}
@@ -139,10 +138,8 @@ def protocol(ctx: Context) -> int:
         if converged:
             break
     out = ctx.out
-    with open(out / "estimation.csv", "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=["iteration", "ligament", "l_rest_mm", "l_max_mm", "eps_star", "l0_mm"])
-        w.writeheader()
-        w.writerows(history)
+    write_rows(out / "estimation.csv", history,
+               ["iteration", "ligament", "l_rest_mm", "l_max_mm", "eps_star", "l0_mm"])
     if prev is None:
         return code or 1
     overlay = {"ligaments": {}, "orl": {}}

@@ -3,12 +3,11 @@ P10 acl-length (PROTOCOLS.md). Settings under params `protocols.<name>` (or --se
 from __future__ import annotations
 
 import copy
-import csv
 
 import numpy as np
 
 from ..quat import quat_to_mat
-from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_summary
+from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_rows, write_summary
 from .figures import line_plot
 from .flexion import run_flexion
 
@@ -64,7 +63,7 @@ def force_hold(ctx: Context) -> int:
                              "settled": bool(info.get("stopped"))})
                 print(f"{tag}: PIP {rows[-1]['pip_deg']:.1f} deg, DIP {rows[-1]['dip_deg']:.1f} deg"
                       f"{'' if rows[-1]['settled'] else ' (not settled by t_end)'}")
-    _write_rows(ctx.out / "force_hold.csv", rows)
+    write_rows(ctx.out / "force_hold.csv", rows)
     write_summary(ctx.out, {r["variant"]: {"pip_deg": r["pip_deg"], "dip_deg": r["dip_deg"],
                                            "settled": r["settled"]} for r in rows})
     return code
@@ -144,7 +143,7 @@ def orl_sweep(ctx: Context) -> int:
         rows.append({"orl_scale": sc, "dip_pip_slope": slope, "pip_max_deg": float(np.max(pip)),
                      "dip_max_deg": float(np.max(dip)), "dip_at_pip_30_deg": interp_at(pip, dip, 30.0)})
         print(f"ORL x{sc:g}: DIP/PIP slope over PIP {lo}-{hi} deg {slope:.3f}")
-    _write_rows(ctx.out / "orl_sweep.csv", rows)
+    write_rows(ctx.out / "orl_sweep.csv", rows)
     line_plot(ctx.out / "orl_dip_vs_pip.png", [runs[s]["pip_flexion_deg"] for s in scales],
               [runs[s]["dip_flexion_deg"] for s in scales], [f"K/K0 = {s:g}" for s in scales],
               "PIP flexion (deg)", "DIP flexion (deg)", "DIP-PIP with ORL stiffness scaled")
@@ -195,14 +194,3 @@ def acl_length(ctx: Context) -> int:
     write_summary(ctx.out, s)
     print(", ".join(f"{k} {v:.3g}" for k, v in s.items() if isinstance(v, float)))
     return 0
-
-
-def _write_rows(path, rows):
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if not rows:
-        path.write_text("")
-        return
-    with open(path, "w", newline="") as fh:
-        w = csv.DictWriter(fh, fieldnames=list(rows[0]))
-        w.writeheader()
-        w.writerows(rows)
