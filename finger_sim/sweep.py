@@ -66,7 +66,7 @@ from pathlib import Path
 
 from .argtypes import positive_int
 from .io import write_json_atomic
-from .spec import SpecError, _show
+from .spec import SpecError, _is_number, _show
 
 EXIT_OK, EXIT_INCOMPLETE, EXIT_INVALID, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -177,10 +177,6 @@ class _Problems:
     def raise_if_any(self):
         if self.items:
             raise SpecError(self.items)
-
-
-def _is_number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
 
 
 def _str_list(P, d, key, parts) -> list:
