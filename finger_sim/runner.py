@@ -93,6 +93,17 @@ def make_simulation(model):
     return Simulation(model)
 
 
+class _SignalSafe:
+    """A recorder whose row and row count are written together (signals held meanwhile)."""
+
+    def __init__(self, rec):
+        self.rec = rec
+
+    def sample(self, sim):
+        with _signals_blocked():
+            self.rec.sample(sim)
+
+
 def run_to_dir(model, out: Path, t_end, info: dict, inputs, quiet=True, extra=None, stop=None,
                csv_name="timeseries.csv", json_name="run.json"):
     """Simulate `model` to t_end (s; None = the YAML's) into `out`. Returns (exit code, info, sim)."""
@@ -120,22 +131,9 @@ def run_to_dir(model, out: Path, t_end, info: dict, inputs, quiet=True, extra=No
         if log.isEnabledFor(logging.DEBUG):
             progress = _logged(progress, rec)
         sim = make_simulation(model)
-        odt = model.integrator["output_dt"]
-        with _signals_blocked():      # a row and its count are written together
-            rec.sample(sim)
-        i = 0
-        while sim.t < t_end - 1e-12 * max(1.0, t_end):
-            i += 1
-            sim.advance_to(min(i * odt, t_end))
-            with _signals_blocked():
-                rec.sample(sim)
-            if progress is not None:
-                progress(sim.t, t_end)
-            if stop is not None:
-                why = stop(sim)
-                if why:
-                    info["stopped"] = why
-                    break
+        sim.run(t_end, _SignalSafe(rec), progress=progress, stop=stop)
+        if sim.stopped:
+            info["stopped"] = sim.stopped
         info["status"] = "finished"
     except SimulationDiverged as exc:
         info["status"] = "diverged"

@@ -151,19 +151,27 @@ class Simulation:
                 dt = min(dt * 1.5, cfg["dt_max"])
         self._dt = dt
 
-    def run(self, t_end=None, recorder=None, output_dt=None, progress=None):
+    def run(self, t_end=None, recorder=None, output_dt=None, progress=None, stop=None):
+        """Advance to t_end, sampling every output_dt (and at t_end). `stop(sim)` is asked
+        after each sample; a non-empty answer ends the run early and is kept in `stopped`."""
         cfg = self.m.integrator
         t_end = cfg["t_end"] if t_end is None else t_end
         odt = output_dt or cfg["output_dt"]
         wall = time.perf_counter()
+        self.stopped = None
         if recorder is not None:
             recorder.sample(self)
-        n = int(math.ceil(t_end / odt - 1e-9))
-        for i in range(1, n + 1):
+        i = 0
+        while self.t < t_end - 1e-12 * max(1.0, t_end):
+            i += 1
             self.advance_to(min(i * odt, t_end))
             if recorder is not None:
                 recorder.sample(self)
             if progress is not None:
                 progress(self.t, t_end)
+            if stop is not None:
+                self.stopped = stop(self) or None
+                if self.stopped:
+                    break
         self.wall_time = time.perf_counter() - wall
         return self
