@@ -64,7 +64,6 @@ def cmd_run(args) -> int:
         from .protocols import run_protocol
         return run_protocol(args)
     if args.overlay or args.set:
-        from .finger.overlay import apply_edits
         from .spec import SpecError
         raise SpecError([f"{args.scene}: --overlay/--set edit finger parameter files (params/finger.yaml); "
                          "expected a finger file or no edits"])

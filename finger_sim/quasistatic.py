@@ -77,7 +77,6 @@ class QuasiStaticSimulation(Simulation):
         self.stab = float(options.get("stabilization", cfg.get("stabilization", 0.5)))
         self._last = None       # (displacement of the last increment, its length)
         self._h = self.dt0
-        self.residual_max = (0.0, 0.0)   # worst accepted |f| N, |tau| N mm
 
     # --- generalised displacement of the free bodies
     def _apply(self, x, q, d):
@@ -98,10 +97,6 @@ class QuasiStaticSimulation(Simulation):
             r[6 * k:6 * k + 3] = ev.f[b]
             r[6 * k + 3:6 * k + 6] = ev.tau[b]
         return r
-
-    def _norm(self, r):
-        f = r.reshape(-1, 6)
-        return float(np.sqrt(np.sum((f[:, :3] / self.force_tol) ** 2) + np.sum((f[:, 3:] / self.torque_tol) ** 2)))
 
     def _move(self, d):
         """Largest point displacement (mm) of an update: rotations weighted by twice the
