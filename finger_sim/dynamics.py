@@ -11,7 +11,7 @@ from numba import njit
 
 from .contact.law import pair_contact
 from .contact.volume import MAX_PIECES, PIECE_COLS
-from .forces.body_force import gravity_forces, point_forces
+from .forces.body_force import drag_forces, gravity_forces, point_forces
 from .forces.path import path_forces
 from .joints import joint_forces
 from .quat import quat_to_mat
@@ -69,6 +69,9 @@ def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None):
     ev.tau[:] = 0.0
     time_functions(m, t, ev)
     gravity_forces(m.body_mass, m.body_free, m.gravity, ev.f)
+    drag = m.integrator.get("drag", 0.0)
+    if drag > 0.0:
+        drag_forces(m.body_mass, m.body_inertia, m.body_free, drag, ev.rot, v, w, ev.f, ev.tau)
     if len(m.pf_body):
         point_forces(m.pf_body, m.pf_point, m.pf_dir, m.pf_frame, ev.pf_mag, x, ev.rot, ev.f, ev.tau)
     if len(m.elem_names):

@@ -76,6 +76,12 @@ class JacobianAssembler:
                   ev.elem_tension, ev.elem_len, ev.elem_rate,
                   m.joint_type, m.joint_b1, m.joint_b2, m.joint_a2, m.joint_axis1, m.joint_k, m.joint_c,
                   m.joint_kr, m.joint_cr, m.joint_drive)
+        drag = m.integrator.get("drag", 0.0)
+        if drag > 0.0 and not static:   # F = -drag M u: dF/du = -drag M
+            for b in m.free_bodies:
+                c = self.col[b]
+                J[c:c + 3, c:c + 3] += theta * drag * m.body_mass[b] * np.eye(3)
+                J[c + 3:c + 6, c + 3:c + 6] += theta * drag * (ev.rot[b] @ m.body_inertia[b] @ ev.rot[b].T)
         return J
 
 

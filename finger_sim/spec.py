@@ -288,7 +288,8 @@ POINT_KEYS = {"body", "point"}
 LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "table", "ramp"}
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
-                   "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization"}
+                   "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
+                   "drag"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -447,6 +448,9 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         "static_dt": c.number(integ, "static_dt", "integrator", default=0.02, positive=True),
         "max_move": c.number(integ, "max_move", "integrator", default=0.01, positive=True),
         "stabilization": c.number(integ, "stabilization", "integrator", default=0.5, min_value=0.0),
+        # drag (1/s): mass-proportional damping of every free body for quasi-static settling
+        # (forces/body_force.py); it leaves equilibria unchanged and damps the transients
+        "drag": c.number(integ, "drag", "integrator", default=0.0, min_value=0.0),
         "dt_force": c.number(integ, "dt_force", "integrator", default=1e-6, positive=True),
         "max_depth_step": c.number(integ, "max_depth_step", "integrator", default=0.02, positive=True),
         "max_newton": c.number(integ, "max_newton", "integrator", default=10, positive=True,

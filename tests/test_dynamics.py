@@ -16,6 +16,26 @@ def model_of(scene):
     return compile_scene(validate_scene(scene, "test"))
 
 
+def test_drag_decays_momentum_and_angular_momentum_exponentially():
+    """Drag alpha: dp/dt = -alpha p and dL/dt = -alpha L (L about the COM, precession included)."""
+    alpha = 2.0
+    scene = {
+        "integrator": {"dt": 1e-3, "dt_max": 1e-3, "theta": 0.5, "newton_tol": 1e-13, "position_tol": 1e-14,
+                       "t_end": 1.0, "drag": alpha},
+        "bodies": {"brick": {"mesh": {"primitive": "box", "extents": [10, 6, 3]}, "density": 1.0,
+                             "velocity": [5.0, -2.0, 1.0], "angular_velocity": [60.0, 300.0, 30.0]}},
+    }
+    m = model_of(scene)
+    sim = Simulation(m)
+    b = m.free_bodies[0]
+    p0, L0 = m.body_mass[b] * sim.v[b].copy(), sim.angular_momentum(about=sim.x[b].copy())
+    sim.advance_to(1.0)
+    decay = math.exp(-alpha * 1.0)
+    p1, L1 = m.body_mass[b] * sim.v[b], sim.angular_momentum(about=sim.x[b])
+    assert np.linalg.norm(p1 - decay * p0) / np.linalg.norm(decay * p0) < 1e-5
+    assert np.linalg.norm(L1 - decay * L0) / np.linalg.norm(decay * L0) < 1e-5
+
+
 def test_torque_free_asymmetric_body_keeps_angular_momentum_and_matches_euler():
     scene = {
         "integrator": {"dt": 1e-3, "dt_max": 1e-3, "theta": 0.5, "newton_tol": 1e-13, "position_tol": 1e-14, "t_end": 1.0},

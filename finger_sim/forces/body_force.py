@@ -3,6 +3,11 @@
 F = m(t) d at point p of the body (mm, COM frame); d is a unit vector in body axes
 (frame = 1, it turns with the body: the 0.1 N palmar-plate force) or world axes
 (frame = 0). Units: N, mm. Gravity is added here too: F = m g at the COM.
+
+Drag (integrator key `drag`, alpha in 1/s, default 0): F = -alpha m v, tau = -alpha I_world w
+on every free body. Mass-proportional (Rayleigh) damping: a numerical device for
+quasi-static runs, like mass scaling. Forces at rest are untouched, so equilibria do not
+move; a free body's momentum and angular momentum decay exactly as exp(-alpha t).
 """
 from __future__ import annotations
 
@@ -29,3 +34,12 @@ def gravity_forces(mass, free, g, f):
     for bi in range(mass.shape[0]):
         if free[bi]:
             f[bi] += mass[bi] * g
+
+
+@njit(cache=True)
+def drag_forces(mass, inertia, free, alpha, rot, v, w, f, tau):
+    for bi in range(mass.shape[0]):
+        if free[bi]:
+            f[bi] -= alpha * mass[bi] * v[bi]
+            R = rot[bi]
+            tau[bi] -= alpha * (R @ (inertia[bi] @ (R.T @ w[bi])))

@@ -13,7 +13,8 @@ from .flexion import run_flexion
 
 
 def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
-    """Stop once PIP and DIP change by < tol_deg over the last window_s (after `after` s)."""
+    """Stop once PIP and DIP each stay within a tol_deg band over the last window_s (after
+    `after` s). A band, not the end-to-end change: a swing's turning point must not pass."""
     from ..finger.measures import joint_angles
     hist = []
 
@@ -22,18 +23,28 @@ def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
         b = {n: m.body_names.index(n) for n in ("pp", "mp", "dp")}
         R = {n: quat_to_mat(sim.q[i]) for n, i in b.items()}
         hist.append((sim.t, joint_angles(R["pp"], R["mp"])[0], joint_angles(R["mp"], R["dp"])[0]))
-        old = [h for h in hist if h[0] <= sim.t - window_s]
-        if sim.t >= after and old:
-            _, p0, d0 = old[-1]
-            if abs(hist[-1][1] - p0) < tol_deg and abs(hist[-1][2] - d0) < tol_deg:
-                return f"settled: PIP/DIP changed < {tol_deg} deg over {window_s} s"
+        while len(hist) > 1 and hist[1][0] <= sim.t - window_s:
+            hist.pop(0)     # keep one sample older than the window
+        if sim.t >= after and hist[0][0] <= sim.t - window_s:
+            recent = np.array([h[1:] for h in hist[1:]])
+            if np.all(recent.max(axis=0) - recent.min(axis=0) < tol_deg):
+                return f"settled: PIP and DIP within {tol_deg} deg over {window_s} s"
         return None
     return stop
 
 
-def force_params(params, table, hold=None):
+# Force control leaves the slow flexion mode of the (mass-scaled) finger underdamped: it
+# swings through its equilibrium for seconds. Drag (integrator.drag, 1/s) damps it without
+# moving the equilibrium; 40 1/s settles a 2 N hold to 0.05 deg in 0.6 s, 20 1/s overshoots.
+FORCE_DRAG = 40.0
+
+
+def force_params(params, table, hold=None, drag=FORCE_DRAG):
+    """Params for FDP force control by `table` ([t s, F N] rows), one joint optionally welded;
+    integrator.drag set to `drag` unless the params give one."""
     p = copy.deepcopy(params)
     p["drive"] = {"type": "force", "table": table}
+    p["integrator"] = {"drag": drag, **(p.get("integrator") or {})}
     if hold:
         p.setdefault("welds", {})[hold["joint"]] = {"angle": float(hold["angle"])}
     return p
@@ -42,7 +53,8 @@ def force_params(params, table, hold=None):
 # --- P6 force-hold
 def force_hold(ctx: Context) -> int:
     """Constant FDP force F (ramped in over 0.1 s), all joints free, or one joint welded at
-    an angle: the equilibrium PIP and DIP angles."""
+    an angle: the equilibrium PIP and DIP angles. Options: forces (N), holds, t_end (s),
+    drag (1/s, FORCE_DRAG)."""
     opts = ctx.protocol_options("force-hold")
     forces = [float(f) for f in opts.get("forces", [2.0, 13.2])]
     holds = opts.get("holds", [None, {"joint": "dip", "angle": 90.0}, {"joint": "pip", "angle": 90.0}])
@@ -51,7 +63,7 @@ def force_hold(ctx: Context) -> int:
     for F in forces:
         for hold in holds:
             tag = f"F{F:g}N" + (f"_{hold['joint']}{hold['angle']:g}" if hold else "_free")
-            p = force_params(ctx.params, [[0.0, 0.0], [0.1, F]], hold)
+            p = force_params(ctx.params, [[0.0, 0.0], [0.1, F]], hold, float(opts.get("drag", FORCE_DRAG)))
             c, data, info, _ = simulate(ctx, p, ctx.out / tag, t_end, stop=settled_stop(),
                                         info={"protocol": "force-hold", "fdp_force_N": F}, name=tag)
             code = code or c
@@ -83,7 +95,8 @@ def pcl_dorsal_cut(ctx: Context) -> int:
         p["ligaments"]["pip"]["pcl_dorsal"][s]["enabled"] = False
     p.setdefault("welds", {})["dip"] = {"angle": float(opts.get("dip_angle", 0.0))}
     table = [[0.0, 0.0], [0.1, F], [t_hold, F], [t_hold + 0.02, 0.0], [max(t_end, t_hold + 0.05), 0.0]]
-    code, d1, _, _ = simulate(ctx, force_params(p, table), ctx.out / "force_release", t_end,
+    code, d1, _, _ = simulate(ctx, force_params(p, table, drag=float(opts.get("drag", FORCE_DRAG))),
+                              ctx.out / "force_release", t_end,
                               info={"protocol": "pcl-dorsal-cut", "run": "force_release"}, name="force_release")
     s = {}
     if len(d1["t_s"]):
