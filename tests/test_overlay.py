@@ -82,6 +82,38 @@ def test_joint_angles_recover_a_cardan_rotation(flex, abd, rot):
     assert (f, a, r) == pytest.approx((flex, abd, rot), abs=1e-9)
 
 
+def test_range_rest_lengths_give_mechanostat_strains_at_rest_and_longest():
+    """rest_lengths.mode=range: each ligament's strain is eps*/4 at the rest pose and 5 eps*/4
+    at its longest over the sampled range (MODEL.md section 3), the lengths measured here on
+    separately posed models."""
+    from finger_sim.compile import compile_scene
+    from finger_sim.dynamics import Evaluation, evaluate
+    from finger_sim.spec import validate_scene
+    sets = ["rest_lengths.mode=range", "rest_lengths.steps=2", "rest_lengths.range.pip=100",
+            "rest_lengths.range.dip=80"]
+    m = compile_scene(validate_scene(load_finger(PARAMS, sets=sets), "range"))
+
+    def lengths(pip, dip):   # path lengths only: the rigidly posed bones may overlap at 100 deg
+        mp = compile_scene(validate_scene(load_finger(PARAMS, sets=[f"pose.pip={pip}", f"pose.dip={dip}"]), "posed"))
+        ev = evaluate(mp, 0.0, mp.body_x0, mp.body_q0, mp.body_v0, mp.body_w0, Evaluation(mp))
+        return ev.elem_len.copy()
+    rest = lengths(30, 15)
+    longest = np.max([lengths(0, 0), lengths(50, 40), lengths(100, 80), rest], axis=0)
+    table = compile_scene(validate_scene(load_finger(PARAMS), "table"))
+    checked = 0
+    for e, name in enumerate(m.elem_names):
+        if name == "fdp":
+            continue
+        l0, es = m.elem_l0[e], m.elem_eps_star[e]
+        assert (rest[e] - l0) / l0 == pytest.approx(es / 4.0, rel=1e-6), name
+        if longest[e] > rest[e] * (1 + 1e-6):
+            assert (longest[e] - l0) / l0 == pytest.approx(1.25 * es, rel=1e-6), name
+            checked += 1
+        else:
+            assert es == table.elem_eps_star[table.elem_names.index(name)], name
+    assert checked >= 16
+
+
 def test_rest_pose_rest_lengths_give_quarter_eps_star_at_the_rest_pose():
     """rest_lengths.mode=rest_pose: every ligament (not the FDP) has strain eps*/4 when the
     finger is posed at its resting angles (PIP 30, DIP 15 deg), the mechanostat's rest."""

@@ -243,29 +243,61 @@ def _pose_transforms(scene, assembly, lm, pose, source):
     return T
 
 
-def _rest_pose_lengths(scene, finger, assembly, lm, source):
-    """rest_lengths: {mode: rest_pose, pip: 30, dip: 15}: l0 of every ligament (not the FDP) without an
-    explicit rest_length so that its strain at that pose is eps*/4 (the mechanostat's
-    resting strain, MODEL.md section 3, with the table's eps*): l0 = l_rest / (1 + eps*/4).
-    The default, mode extended, takes the length at the extended assembly (zero strain)."""
+def _posed_lengths(scene, T):
+    """Length (mm) of every ligament path with the bodies moved by the transforms T."""
     import numpy as np
-    rl = finger.get("rest_lengths") or {}
-    if rl.get("mode", "extended") == "extended":
-        return
-    if rl.get("mode") != "rest_pose":
-        raise SpecError([f"{source}: rest_lengths.mode: found {rl.get('mode')!r}; expected extended or rest_pose"])
-    pose = {"pip": float(rl.get("pip", 30.0)), "dip": float(rl.get("dip", 15.0))}
-    T = _pose_transforms(scene, assembly, lm, pose, source)
     bodies = scene["bodies"]
+    out = {}
     for name, e in scene["elements"].items():
-        if e.get("type") != "ligament" or name == "fdp" or name in scene.get("_explicit_rest", ()):
-            continue
         w = []
         for p in e["points"]:
             R, t = T[p["body"]]
             w.append(R @ (np.array(bodies[p["body"]]["position"], float) + np.array(p["point"], float)) + t)
-        L = float(sum(np.linalg.norm(b - a) for a, b in zip(w[:-1], w[1:])))
-        e["rest_length"] = L / (1.0 + float(e["eps_star"]) / 4.0)
+        out[name] = float(sum(np.linalg.norm(b - a) for a, b in zip(w[:-1], w[1:])))
+    return out
+
+
+def _rest_pose_lengths(scene, finger, assembly, lm, source):
+    """Rest lengths from the mechanostat (MODEL.md section 3) on the rigidly posed bones, for
+    every ligament (not the FDP) without an explicit rest_length:
+
+    - mode rest_pose ({mode: rest_pose, pip: 30, dip: 15}): strain eps*/4 at the rest pose
+      with the table's eps*: l0 = l_rest / (1 + eps*/4);
+    - mode range (also range: {pip: 100, dip: 80}, steps: 20): l_rest at the rest pose and
+      l_max the longest length over the range of motion, both joints flexed together from
+      extension to the range's angles; then eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),
+      l0 = 4 l_rest / (eps* + 4), so each ligament has strain eps*/4 at rest and 5 eps*/4 at
+      its longest. A ligament that is longest at rest keeps the table's eps*. This is the
+      geometric start of the estimate-ligaments iteration, with no simulation.
+
+    The default, mode extended, takes the length at the extended assembly (zero strain)."""
+    rl = finger.get("rest_lengths") or {}
+    mode = rl.get("mode", "extended")
+    if mode == "extended":
+        return
+    if mode not in ("rest_pose", "range"):
+        raise SpecError([f"{source}: rest_lengths.mode: found {mode!r}; expected extended, rest_pose or range"])
+    pose = {"pip": float(rl.get("pip", 30.0)), "dip": float(rl.get("dip", 15.0))}
+    rest = _posed_lengths(scene, _pose_transforms(scene, assembly, lm, pose, source))
+    longest = dict(rest)
+    if mode == "range":
+        rng = rl.get("range") or {}
+        end = {"pip": float(rng.get("pip", 100.0)), "dip": float(rng.get("dip", 80.0))}
+        n = int(rl.get("steps", 20))
+        if n < 1 or any(v <= 0 for v in end.values()):
+            raise SpecError([f"{source}: rest_lengths.range/steps: expected positive angles and steps >= 1"])
+        for k in range(n + 1):
+            s = k / n
+            L = _posed_lengths(scene, _pose_transforms(scene, assembly, lm,
+                                                       {j: s * a for j, a in end.items()}, source))
+            longest = {name: max(longest[name], L[name]) for name in L}
+    for name, e in scene["elements"].items():
+        if e.get("type") != "ligament" or name == "fdp" or name in scene.get("_explicit_rest", ()):
+            continue
+        l_rest, l_max = rest[name], longest[name]
+        if mode == "range" and l_max > l_rest * (1.0 + 1e-6):
+            e["eps_star"] = 4.0 * (l_max - l_rest) / (5.0 * l_rest - l_max)
+        e["rest_length"] = 4.0 * l_rest / (float(e["eps_star"]) + 4.0)
 
 
 def _pose(scene, finger, assembly, lm, source):
