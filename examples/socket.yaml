@@ -2,8 +2,13 @@
 # Expected rest: K x = 10 N -> x = 0.01 mm, centred.
 name: socket
 # position_tol: Newton stops once its update moves the ball < 2e-5 mm (0.02 N at K = 1000 N/mm):
-# the faceted contact force is only piecewise smooth below that scale.
-integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.02, output_dt: 0.001, position_tol: 2.0e-5}
+# the faceted contact force is only piecewise smooth below that scale. residual_tol: or once the
+# momentum residual is below 0.02 N / N mm, the facets' own force noise on this ball (1e-2 N).
+# jacobian: hybrid adds the contact's geometric stiffness (F / gap = 32 N/mm sideways here) by
+# finite differences; without it Newton overshoots sideways above dt ~ 3e-4 s. Together: 1 s
+# simulated in 13x less wall time than with the analytic Jacobian (benchmarks/settle.py).
+integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.02, output_dt: 0.001, position_tol: 2.0e-5,
+             residual_tol: 0.02, jacobian: hybrid}
 bodies:
   socket:
     mesh: {primitive: socket, radius: 8, inner_radius: 5.3, subdivisions: 4}

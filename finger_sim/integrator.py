@@ -13,7 +13,11 @@ body keeps it exactly (to the Newton tolerance). theta = 1 (implicit Euler, L-st
 is the default for the stiff finger; theta = 0.5 (trapezoidal) conserves the energy
 of linear oscillators, for dynamic checks. The Jacobian dr/du is assembled from the
 elements (jacobian.py, one numba kernel, rebuilt every iteration) or, with
-jacobian: fd, from one residual per degree of freedom. A failed step is retried at
+jacobian: fd, from one residual per degree of freedom, or with jacobian: hybrid the
+elements' analytic terms plus the contact stiffness by finite differences of each pair
+once per step (jacobian.contact_stiffness: the geometric stiffness of contact normals
+that turn as conforming surfaces slide, F / gap sideways, which the analytic term lacks
+and without which Newton overshoots sideways once dt is large). A failed step is retried at
 dt/4, a fast one grows dt by 1.5 up to dt_max. The integrator scales nothing; the finger
 builder scales its masses (mass_scale, params/finger.yaml) for quasi-static pulls.
 """
@@ -22,7 +26,7 @@ from __future__ import annotations
 import numpy as np
 
 from .dynamics import Evaluation, evaluate
-from .jacobian import JacobianAssembler
+from .jacobian import JacobianAssembler, contact_stiffness
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
 
@@ -43,6 +47,7 @@ class Integrator:
         self.tol = float(newton_tol if newton_tol is not None else cfg["newton_tol"])
         self.max_newton = int(max_newton if max_newton is not None else cfg["max_newton"])
         self.pos_tol = float(cfg.get("position_tol", 0.0))
+        self.res_tol = float(cfg.get("residual_tol", 0.0))
         self.jacobian_kind = cfg.get("jacobian", "analytic")
         self.free = model.free_bodies
         self.ndof = 6 * len(self.free)
@@ -55,6 +60,8 @@ class Integrator:
         self.n_eval = 0
         self.n_jac = 0
         self.n_newton = 0
+        self.n_contact_fd = 0   # finite-difference contact stiffnesses (jacobian: hybrid)
+        self._Jc = 0.0
 
     # --- state <-> vector
     def pack(self, v, w):
@@ -117,6 +124,18 @@ class Integrator:
         self.n_jac += 1
         return J
 
+    def _contact_correction(self, state, dt):
+        """theta^2 dt (K_fd - K_normal): the contact stiffness by finite differences of each
+        pair (with the geometric stiffness of turning normals, which the analytic normal-only
+        term lacks) in place of the analytic one; kept for the Newton iterations of a step."""
+        x, q = state[0], state[1]
+        a = self.assembler
+        K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
+                    - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
+        K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth)
+        self.n_contact_fd += 1
+        return self.theta ** 2 * dt * (K_fd - K_normal)
+
     def step(self, t, state, dt, F_old):
         """One step from the accepted state. Returns (new state, Evaluation at it, iterations)."""
         x, q, v, w = state
@@ -127,8 +146,9 @@ class Integrator:
         u_scale = np.abs(u) + 1.0
         fresh = False
         r, new = self.residual(t, state, dt, u, F_old, self.ev)
-        if self.jacobian_kind == "analytic":
-            self.J = self.assembler.assemble(new, self.ev, dt, self.theta)
+        if self.jacobian_kind in ("analytic", "hybrid"):
+            self._Jc = self._contact_correction(new, dt) if self.jacobian_kind == "hybrid" else 0.0
+            self.J = self.assembler.assemble(new, self.ev, dt, self.theta) + self._Jc
             self.n_jac += 1
             fresh = True
         elif self.J is None or self.J_dt != dt:
@@ -148,6 +168,8 @@ class Integrator:
             # so the last digits of velocity can keep flipping while the pose is fixed
             move = self.theta * dt * np.abs(du)
             done = bool(np.all(np.abs(du) <= self.tol * u_scale) or np.all(move <= self.pos_tol))
+            if self.res_tol > 0.0 and rn <= self.res_tol:
+                return new, it      # at the force noise floor: nothing left to resolve
             # trust region: one Newton update moves no body more than MAX_MOVE mm / rad
             worst = max(move.max() / MAX_MOVE, 1e-300)
             if worst > 1.0:
@@ -174,9 +196,9 @@ class Integrator:
                 # slow convergence with an old Jacobian: refresh once
                 self.J = self.jacobian(t, state, dt, u, F_old, r)
                 fresh = True
-            elif self.jacobian_kind == "analytic":
+            elif self.jacobian_kind in ("analytic", "hybrid"):
                 # cheap to rebuild: follow contacts that open or close between iterates
-                self.J = self.assembler.assemble(new, self.ev, dt, self.theta)
+                self.J = self.assembler.assemble(new, self.ev, dt, self.theta) + self._Jc
                 self.n_jac += 1
         self.J = None
         raise StepFailed(f"Newton did not converge at t = {t:.6g} s, dt = {dt:.3g} s", best)

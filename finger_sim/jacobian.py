@@ -19,9 +19,68 @@ import numpy as np
 from numba import njit
 
 from .contact.law import damping_ramp
+from .contact.volume import MAX_PIECES, PIECE_COLS
 from .forces.ligament import ligament_tension
 from .forces.spring import spring_tension
-from .quat import quat_to_mat
+from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
+
+FD_STEP = 2e-4   # mm, finite-difference step of the contact stiffness at the farthest point
+
+
+def body_radius(model, b):
+    """mm, about the farthest point of body b from its COM (twice its radius of gyration)."""
+    return 2.0 * np.sqrt(np.trace(model.body_inertia[b]) / (2.0 * model.body_mass[b]))
+
+
+def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP):
+    """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
+    finite differences of each pair alone (6 per free body of the pair), d = (COM
+    translation mm, world rotation vector rad) per free body. Unlike the normal-only analytic
+    term it has the geometric stiffness of the contact normals turning as surfaces slide (a
+    ball centring in its socket: F / gap sideways; a condyle in its facet); the step, `step`
+    mm at the body's farthest point, spans the facet-scale kinks of the force: a secant.
+    `depth` (per pair, mm) skips pairs that are apart."""
+    from .dynamics import pair_loads
+    m = model
+    K = np.zeros((ndof, ndof))
+    rot = np.array([quat_to_mat(qq) for qq in q])
+    zero = np.zeros_like(x)
+    scratch = np.zeros((MAX_PIECES, PIECE_COLS + 2))
+    for p in range(len(m.pair_names)):
+        i1, i2 = m.pair_b1[p], m.pair_b2[p]
+
+        def wrench(xx, rr):
+            f = np.zeros_like(x)
+            tau = np.zeros_like(x)
+            # at rest: no damping or friction force whatever the pair's C and mu
+            pair_loads(m, p, mesh_arrays, xx, rr, zero, zero, f, tau, scratch)
+            w = np.zeros(ndof)
+            for b in (i1, i2):
+                if col[b] >= 0:
+                    w[col[b]:col[b] + 3] = f[b]
+                    w[col[b] + 3:col[b] + 6] = tau[b]
+            return w
+
+        w0 = wrench(x, rot)
+        if not np.any(w0) and depth[p] <= 0.0:
+            continue      # apart: no stiffness (a first touch is found by the residual)
+        for b in (i1, i2):
+            c0 = col[b]
+            if c0 < 0:
+                continue
+            h_rot = step / body_radius(m, b)
+            for a in range(6):
+                x1, r1 = x.copy(), rot.copy()
+                if a < 3:
+                    x1[b, a] += step
+                    h = step
+                else:
+                    e = np.zeros(3)
+                    e[a - 3] = h_rot
+                    r1[b] = quat_to_mat(quat_normalize(quat_mul(quat_from_rotvec(e), q[b])))
+                    h = h_rot
+                K[:, c0 + a] -= (wrench(x1, r1) - w0) / h
+    return K
 
 
 def _perp_basis(n):

@@ -24,14 +24,12 @@ from __future__ import annotations
 
 import numpy as np
 
-from .contact.volume import MAX_PIECES, PIECE_COLS
-from .dynamics import pair_loads
+from .jacobian import body_radius, contact_stiffness
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 from .simulate import Simulation, SimulationDiverged
 
 
 LAM_MIN = 1e-6
-FD_STEP = 2e-4   # mm, finite-difference step of the contact stiffness at the farthest point
 STALL = 10.0    # a stalled solve is accepted within STALL x the tolerances
 
 
@@ -69,9 +67,7 @@ class QuasiStaticSimulation(Simulation):
         self.iterations = 0
         self.stab_force = 0.0
         self.stab_force_max = 0.0
-        self._scratch = np.zeros((MAX_PIECES, PIECE_COLS + 2))
-        self._radius = np.array([2.0 * np.sqrt(np.trace(model.body_inertia[b]) / (2.0 * model.body_mass[b]))
-                                 for b in self.free])     # mm, ~ the farthest point from the COM
+        self._radius = np.array([body_radius(model, b) for b in self.free])
         self.stalled = 0
         self._lam = LAM_MIN
         self.stab = float(options.get("stabilization", cfg.get("stabilization", 0.5)))
@@ -128,49 +124,8 @@ class QuasiStaticSimulation(Simulation):
         self.stab_force_max = max(self.stab_force_max, self.stab_force)
 
     def _contact_stiffness(self, x, q):
-        """-dW/dd of the contact loads by one-sided finite differences of each pair alone
-        (6 per free body of the pair). Unlike the normal-only analytic term it has the
-        geometric stiffness of the contact normals turning as surfaces slide (a ball
-        centring in its socket, a condyle in its facet); the step, 2e-4 mm at the
-        farthest point, spans the facet-scale kinks of the force, giving a secant."""
-        m = self.m
-        K = np.zeros((self.ndof, self.ndof))
-        rot = np.array([quat_to_mat(qq) for qq in q])
-        arrays = self.integ.mesh_arrays
-        zero = np.zeros_like(x)
-        col = self.integ.assembler.col
-        h = FD_STEP
-        for p in range(len(m.pair_names)):
-            i1, i2 = m.pair_b1[p], m.pair_b2[p]
-
-            def wrench(xx, rr):
-                f = np.zeros_like(x)
-                tau = np.zeros_like(x)
-                # at rest: no damping or friction force whatever the pair's C and mu
-                pair_loads(m, p, arrays, xx, rr, zero, zero, f, tau, self._scratch)
-                w = np.zeros(self.ndof)
-                for b in (i1, i2):
-                    if col[b] >= 0:
-                        w[col[b]:col[b] + 3] = f[b]
-                        w[col[b] + 3:col[b] + 6] = tau[b]
-                return w
-
-            w0 = wrench(x, rot)
-            if not np.any(w0) and self.ev.pair_depth[p] <= 0.0:
-                continue      # apart: no stiffness (a first touch is found by the residual)
-            for b in (i1, i2):
-                c0 = col[b]
-                if c0 < 0:
-                    continue
-                k = list(self.free).index(b)
-                for a in range(6):
-                    d = np.zeros(self.ndof)
-                    d[c0 + a] = h if a < 3 else h / self._radius[k]
-                    x1, q1 = self._apply(x, q, d)
-                    r1 = rot.copy()
-                    r1[b] = quat_to_mat(q1[b])
-                    K[:, c0 + a] -= (wrench(x1, r1) - w0) / d[c0 + a]
-        return K
+        return contact_stiffness(self.m, self.integ.mesh_arrays, self.integ.assembler.col, self.ndof,
+                                 x, q, self.ev.pair_depth)
 
     def _metric(self, q):
         """Levenberg-Marquardt / stabilisation metric: per body diag(1, 1, 1, r^2, r^2, r^2)

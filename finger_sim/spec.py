@@ -289,7 +289,7 @@ LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "t
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
-                   "drag"}
+                   "drag", "residual_tol"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -440,7 +440,10 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         "output_dt": c.number(integ, "output_dt", "integrator", default=1e-2, positive=True),
         "newton_tol": c.number(integ, "newton_tol", "integrator", default=1e-7, positive=True),
         "position_tol": c.number(integ, "position_tol", "integrator", default=0.0, min_value=0.0),
-        "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "fd"), default="analytic"),
+        # residual_tol (N, and N mm for torques): a step is also done once its momentum
+        # residual is this small -- the faceted contact force's own noise floor; 0 = off
+        "residual_tol": c.number(integ, "residual_tol", "integrator", default=0.0, min_value=0.0),
+        "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "hybrid", "fd"), default="analytic"),
         # solver: dynamic (implicit time integration) or static (quasi-static equilibrium path)
         "solver": c.choice(integ, "solver", "integrator", ("dynamic", "static"), default="dynamic"),
         "force_tol": c.number(integ, "force_tol", "integrator", default=1e-3, positive=True),

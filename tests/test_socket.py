@@ -11,10 +11,12 @@ from finger_sim.simulate import Simulation
 SCENE = Path(__file__).resolve().parents[1] / "examples" / "socket.yaml"
 
 
-def test_ball_settles_in_concave_socket():
+@pytest.mark.parametrize("jacobian, t_end", [("analytic", 0.01), ("hybrid", 0.2)])
+def test_ball_settles_in_concave_socket(jacobian, t_end):
     m = load_model(SCENE)
+    m.integrator["jacobian"] = jacobian
     sim = Simulation(m)
-    sim.advance_to(0.01)
+    sim.advance_to(t_end)
     b = m.body_index("ball")
     K = m.pair_k[0]
     x_expected = 10.0 / K                                   # 0.01 mm
@@ -27,3 +29,25 @@ def test_ball_settles_in_concave_socket():
     # (icosphere facets lie inside the true spheres by < 4 um, hence the tolerance)
     assert sim.x[b, 2] == pytest.approx(-0.3 - x_expected, abs=0.005)
     assert abs(np.linalg.norm(sim.v[b])) < 1.0             # at rest (mm/s)
+
+
+def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket():
+    """Pressed with F along -z at depth x, a ball in a socket of radius gap g is pushed back
+    sideways by F n(theta): a lateral offset d turns the normal by d / (g + x), so
+    dF_lat/dd = F / (g + x) (about 32 N/mm); along z the normal stiffness is K."""
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    m = load_model(SCENE)
+    sim = Simulation(m)
+    b = m.body_index("ball")
+    sim.x[b] = [0.0, 0.0, -0.3 - 0.01]             # centred, 0.01 mm deep
+    sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
+    F = sim.ev.pair_force[0]
+    assert F == pytest.approx(10.0, rel=0.02)
+    a = JacobianAssembler(m, m.free_bodies)
+    # a 1 um secant spans the facet-scale kinks (at 0.05 um the y entry reads 77 N/mm)
+    K = contact_stiffness(m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth, step=1e-3)
+    c = a.col[b]
+    lateral = F / (0.3 + sim.ev.pair_depth[0])
+    assert K[c, c] == pytest.approx(lateral, rel=0.1)
+    assert K[c + 1, c + 1] == pytest.approx(lateral, rel=0.1)
+    assert K[c + 2, c + 2] == pytest.approx(m.pair_k[0], rel=0.05)
