@@ -61,6 +61,8 @@ def test_weld_and_contact_edits():
     f, a, r = joint_angles(quat_to_mat(np.array(b["mp"]["quaternion"])), quat_to_mat(np.array(b["dp"]["quaternion"])))
     assert (f, a, r) == pytest.approx((30.0, 0.0, 0.0), abs=1e-9)
     assert all(c["stiffness"] == 2000 for c in scene["contacts"])
+    # the welded bones are one body: their contact pair is dropped, the others stay
+    assert sorted(c["name"] for c in scene["contacts"]) == ["pip", "vp_dip", "vp_pip"]
 
 
 def test_typos_are_errors_naming_the_key():

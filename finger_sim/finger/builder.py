@@ -109,7 +109,10 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     scene["joints"] = joints
     c = finger.get("contact", {})
     pairs = [("mp", "pp", "pip"), ("dp", "mp", "dip"), ("vp_pip", "pp", "vp_pip"), ("vp_dip", "mp", "vp_dip")]
-    scene["contacts"] = [{"name": n, "bodies": [a, b], **c} for a, b, n in pairs]
+    # a welded joint's bones are one rigid body: their contact would only be an internal
+    # force (and, posed rigidly past the flexion recess, a spurious penetration), so it goes
+    welded = set(finger.get("welds") or {})
+    scene["contacts"] = [{"name": n, "bodies": [a, b], **c} for a, b, n in pairs if n not in welded]
     elements = {}
     ligs = finger.get("ligaments", {})
     for j, (prox, dist, plate) in JOINT_BONES.items():
