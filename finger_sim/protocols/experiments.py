@@ -88,8 +88,10 @@ def pcl_dorsal_cut(ctx: Context) -> int:
     FDP force vs PIP angle, the angle where it falls below 0.1 N, PCL central lengths."""
     opts = ctx.protocol_options("pcl-dorsal-cut")
     F = float(opts.get("force", 2.5))
-    t_hold = float(opts.get("hold_s", 0.6))
-    t_end = ctx.t_end or float(opts.get("t_end", 1.2))
+    # 2.5 N reaches full flexion (PIP 76 deg) by 0.85 s; after the release the PIP returns at
+    # about 40 deg/s (drag-limited)
+    t_hold = float(opts.get("hold_s", 1.2))
+    t_end = ctx.t_end or float(opts.get("t_end", 2.4))
     p = copy.deepcopy(ctx.params)
     for s in ("ulnar", "radial"):
         p["ligaments"]["pip"]["pcl_dorsal"][s]["enabled"] = False
@@ -108,6 +110,9 @@ def pcl_dorsal_cut(ctx: Context) -> int:
                   ["PIP flexion (deg)", "FDP force (N)"], "t (s)", "value", "Dorsal PCL cut: hold then release")
     opts_f = ctx.protocol_options("flexion")
     p2, t2 = flexion_settings(p, opts_f)
+    # without its dorsal PCL the joint is barely held: undamped, the pull throws MP and plate
+    # about and the plate jams on the head at PIP 28 deg (46 N); with drag the PIP flexes to 78
+    p2["integrator"] = {"drag": float(opts.get("drag", FORCE_DRAG)), **(p2.get("integrator") or {})}
     c2, d2, _, _ = simulate(ctx, p2, ctx.out / "flexion", ctx.t_end or t2, stop=full_flexion_stop(40.0),
                             info={"protocol": "pcl-dorsal-cut", "run": "flexion"}, name="flexion")
     code = code or c2
@@ -116,10 +121,13 @@ def pcl_dorsal_cut(ctx: Context) -> int:
         k0 = int(np.argmax(pip))
         below = [i for i in range(1, len(f)) if f[i] < 0.1 <= f[i - 1] and pip[i] > 5.0]
         s["angle_force_below_0p1N_deg"] = float(pip[below[0]]) if below else None
+        from scipy.signal import find_peaks
         for side in ("ulnar", "radial"):
-            L = d2[f"pip_pcl_central_{side}_length_mm"]
-            j = int(np.argmax(L[:k0 + 1]))
-            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[j]) if 0 < j < k0 else None
+            # the first local maximum of the length (it lengthens, then shortens past it);
+            # a global maximum would pick the loaded end of the range instead
+            L = d2[f"pip_pcl_central_{side}_length_mm"][:k0 + 1]
+            peaks, _ = find_peaks(L, prominence=0.01)
+            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[peaks[0]]) if len(peaks) else None
         line_plot(ctx.out / "cut_force_vs_pip.png", [pip], [f], ["FDP force"], "PIP flexion (deg)", "FDP force (N)",
                   "Dorsal PCL cut: displacement control")
         line_plot(ctx.out / "cut_pcl_central_lengths.png", [pip, pip],
