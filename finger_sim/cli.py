@@ -20,7 +20,7 @@ log = logging.getLogger("finger_sim")
 
 from .argtypes import positive_seconds
 from .runner import (EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID, EXIT_OK,  # noqa: F401
-                     EXIT_TERMINATED, Terminated, _on_sigterm)
+                     EXIT_TERMINATED, Terminated, on_signal)
 
 EXAMPLES = """examples:
   finger-sim run examples/socket.yaml --out out/socket
@@ -177,8 +177,8 @@ def main(argv=None) -> int:
     # SIGTERM / SIGHUP end a run like Ctrl-C does (partial results and run.json kept);
     # SIGINT gets Python's KeyboardInterrupt even if the parent started us with it ignored
     old = {}
-    for sig, handler in ((signal.SIGTERM, _on_sigterm), (getattr(signal, "SIGHUP", None), _on_sigterm),
-                         (signal.SIGINT, signal.default_int_handler)):
+    for sig, handler in ((signal.SIGTERM, on_signal), (getattr(signal, "SIGHUP", None), on_signal),
+                         (signal.SIGINT, on_signal)):
         if sig is None:
             continue
         try:

@@ -36,8 +36,25 @@ class Terminated(KeyboardInterrupt):
         return 128 + self.signum
 
 
-def _on_sigterm(signum, frame):
+_held = [0]        # depth of _signals_blocked sections
+_pending: list = []  # signals that arrived inside one, raised when the outermost ends
+
+
+def _raise_for(signum):
+    if signum == signal.SIGINT:
+        raise KeyboardInterrupt
     raise Terminated(signum)
+
+
+def on_signal(signum, frame):
+    """SIGINT -> KeyboardInterrupt, SIGTERM / SIGHUP -> Terminated; held while results are
+    written. Blocking at the OS level is not enough: a signal caught just before the block
+    runs its Python handler at the next bytecode, which may be between a CSV row and the
+    row count."""
+    if _held[0] > 0:
+        _pending.append(signum)
+        return
+    _raise_for(signum)
 
 
 @contextmanager
@@ -46,11 +63,17 @@ def _signals_blocked():
     sigs = {signal.SIGINT, signal.SIGTERM} | ({signal.SIGHUP} if hasattr(signal, "SIGHUP") else set())
     mask = getattr(signal, "pthread_sigmask", None)
     old = mask(signal.SIG_BLOCK, sigs) if mask else None
+    _held[0] += 1
     try:
         yield
     finally:
         if mask:
-            mask(signal.SIG_SETMASK, old)
+            mask(signal.SIG_SETMASK, old)   # a blocked signal's handler runs here: deferred
+        _held[0] -= 1
+        if _held[0] == 0 and _pending:
+            signum = _pending[0]
+            _pending.clear()
+            _raise_for(signum)
 
 
 def _progress_bar(quiet: bool, t_end: float):
