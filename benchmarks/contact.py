@@ -11,7 +11,7 @@ import trimesh
 
 from finger_sim.compile import primitive_mesh
 from finger_sim.contact.geometry import ContactMesh
-from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, overlap_pieces
+from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
 from _timing import median_seconds
 
 
@@ -30,7 +30,7 @@ def main():
     for overlap in (0.0, 0.01, 0.05):
         z = -(5.3 - 5.0) - overlap          # ball centre below the cavity centre
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
-        us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0))
+        us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *new_leaf_cache()))
         print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation, "
               f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
               f"leaf pairs {diag[1]}, local tris {diag[6]}")

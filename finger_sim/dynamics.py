@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from .contact.law import pair_contact
-from .contact.volume import MAX_PIECES, PIECE_COLS
+from .contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache
 from .forces.body_force import drag_forces, gravity_forces, point_forces
 from .forces.path import path_forces
 from .joints import joint_forces
@@ -61,8 +61,9 @@ def time_functions(model, t, ev):
         ev.pf_mag[i] = np.interp(t, tab[:, 0], tab[:, 1])
 
 
-def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None):
-    """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports)."""
+def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None, caches=None):
+    """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports). caches: one
+    leaf cache per contact pair (contact_caches), or None."""
     m = model
     rotations(q, ev.rot)
     ev.f[:] = 0.0
@@ -88,17 +89,32 @@ def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None):
     if mesh_arrays is None:
         mesh_arrays = [mm.arrays() for mm in m.meshes]
     for p in range(len(m.pair_names)):
-        res = pair_loads(m, p, mesh_arrays, x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p])
+        res = pair_loads(m, p, mesh_arrays, x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p],
+                         caches[p] if caches is not None else None)
         (ev.pair_npieces[p], ev.pair_status[p], ev.pair_force[p], ev.pair_depth[p],
          ev.pair_volume[p], ev.pair_energy[p]) = res
     return ev
 
 
-def pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces_out):
+_NO_CACHE = new_leaf_cache()
+
+# mm: a pair's recorded leaf pairs are reused while its bodies move less than this relative
+# to each other (a few Newton iterates and steps of a quasi-static pull); boxes grown by it
+# add a few per cent of leaf tests at the recording
+CACHE_MARGIN = 0.05
+
+
+def contact_caches(model, margin=CACHE_MARGIN):
+    """One leaf-pair cache per contact pair (mutable state, kept beside the model)."""
+    return [new_leaf_cache(margin) for _ in model.pair_names]
+
+
+def pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces_out, cache=None):
     """Contact pair p's loads added into f, tau with the model's law parameters;
     returns pair_contact's (npieces, status, force N, depth mm, volume mm^3, energy N mm)."""
     m = model
     i1, i2 = m.pair_b1[p], m.pair_b2[p]
     return pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
                         m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
-                        m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, rot, v, w, f, tau, pieces_out)
+                        m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, rot, v, w, f, tau, pieces_out,
+                        *(cache if cache is not None else _NO_CACHE))

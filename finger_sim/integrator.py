@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import Evaluation, evaluate
+from .dynamics import CACHE_MARGIN, Evaluation, contact_caches, evaluate
 from .jacobian import JacobianAssembler, contact_stiffness
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
@@ -53,6 +53,7 @@ class Integrator:
         self.ndof = 6 * len(self.free)
         self.assembler = JacobianAssembler(model, self.free)
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
+        self.caches = contact_caches(model, float(cfg.get("cache_margin", CACHE_MARGIN)))
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
         self.J = None
@@ -73,7 +74,7 @@ class Integrator:
 
     def evaluate(self, t, x, q, v, w, ev=None):
         self.n_eval += 1
-        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_arrays)
+        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_arrays, self.caches)
 
     def world_inertia(self, q, b):
         R = quat_to_mat(q[b])
@@ -132,7 +133,8 @@ class Integrator:
         a = self.assembler
         K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
                     - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
-        K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth)
+        K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth,
+                                 caches=self.caches)
         self.n_contact_fd += 1
         return self.theta ** 2 * dt * (K_fd - K_normal)
 

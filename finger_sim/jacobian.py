@@ -32,7 +32,7 @@ def body_radius(model, b):
     return 2.0 * np.sqrt(np.trace(model.body_inertia[b]) / (2.0 * model.body_mass[b]))
 
 
-def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP):
+def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None):
     """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
     finite differences of each pair alone (6 per free body of the pair), d = (COM
     translation mm, world rotation vector rad) per free body. Unlike the normal-only analytic
@@ -53,7 +53,8 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP):
             f = np.zeros_like(x)
             tau = np.zeros_like(x)
             # at rest: no damping or friction force whatever the pair's C and mu
-            pair_loads(m, p, mesh_arrays, xx, rr, zero, zero, f, tau, scratch)
+            pair_loads(m, p, mesh_arrays, xx, rr, zero, zero, f, tau, scratch,
+                       caches[p] if caches is not None else None)
             w = np.zeros(ndof)
             for b in (i1, i2):
                 if col[b] >= 0:

@@ -125,7 +125,7 @@ class QuasiStaticSimulation(Simulation):
 
     def _contact_stiffness(self, x, q):
         return contact_stiffness(self.m, self.integ.mesh_arrays, self.integ.assembler.col, self.ndof,
-                                 x, q, self.ev.pair_depth)
+                                 x, q, self.ev.pair_depth, caches=self.integ.caches)
 
     def _metric(self, q):
         """Levenberg-Marquardt / stabilisation metric: per body diag(1, 1, 1, r^2, r^2, r^2)

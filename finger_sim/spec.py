@@ -289,7 +289,7 @@ LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "t
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
-                   "drag", "residual_tol"}
+                   "drag", "residual_tol", "cache_margin"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -443,6 +443,9 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # residual_tol (N, and N mm for torques): a step is also done once its momentum
         # residual is this small -- the faceted contact force's own noise floor; 0 = off
         "residual_tol": c.number(integ, "residual_tol", "integrator", default=0.0, min_value=0.0),
+        # cache_margin (mm): contact pairs reuse their tree descent while they move less than
+        # this (dynamics.CACHE_MARGIN; same results); 0 = descend on every evaluation
+        "cache_margin": c.number(integ, "cache_margin", "integrator", default=0.05, min_value=0.0),
         "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "hybrid", "fd"), default="analytic"),
         # solver: dynamic (implicit time integration) or static (quasi-static equilibrium path)
         "solver": c.choice(integ, "solver", "integrator", ("dynamic", "static"), default="dynamic"),

@@ -133,3 +133,37 @@ def test_concave_socket_volume_matches_boolean():
     assert V == pytest.approx(boolean_volume(ball, pa, sock, np.eye(4)), rel=0.01)
     expected = np.linalg.norm(pa[:3, 3]) + 5.0 - 5.3   # eccentric ball in the cavity
     assert x == pytest.approx(expected, rel=0.05)
+
+
+def test_leaf_cache_gives_the_plain_descent_result_and_skips_the_descent():
+    """Along a path of small relative motions (a ball sliding and turning in a socket) the
+    cached evaluation equals the plain one exactly while B moved less than the margin, and
+    rebuilds past it; the reused calls visit no tree nodes beyond the recorded leaves."""
+    from finger_sim.compile import primitive_mesh
+    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
+    from scipy.spatial.transform import Rotation
+    ball = ContactMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=3, radius=5.0))
+    sock = ContactMesh.from_trimesh(primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3,
+                                                    "subdivisions": 3}))
+    A, B = ball.arrays(), sock.arrays()
+    leaves, meta = new_leaf_cache(0.05)
+    rebuilt = reused = 0
+    for k in range(40):
+        R = Rotation.from_rotvec([0.0004 * k, -0.0002 * k, 0.0001 * k]).as_matrix()
+        t = np.array([0.0008 * k, -0.0004 * k, 0.36 + 0.0002 * k])      # socket frame in the ball's
+        plain, cached = np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros((MAX_PIECES, PIECE_COLS))
+        d0, d1 = np.zeros(8, np.int64), np.zeros(8, np.int64)
+        n0, s0 = overlap_pieces(A, B, R, t, 32, plain, d0, 0, *new_leaf_cache())
+        before = meta[0], meta[11:14].copy()
+        n1, s1 = overlap_pieces(A, B, R, t, 32, cached, d1, 0, leaves, meta)
+        assert (n1, s1) == (n0, s0) and n0 >= 1
+        np.testing.assert_array_equal(cached[:n1], plain[:n0])
+        # the same crossing triangle pairs; a few more leaf pairs may be tested (a child's box
+        # can stick out of its parent's, which the plain descent pruned: no crossings there)
+        assert d1[2] == d0[2] and d1[1] >= d0[1]
+        if np.array_equal(before[1], meta[11:14]) and before[0] >= 0:
+            reused += 1
+            assert d1[0] <= meta[0] < d0[0]                # only recorded leaves visited
+        else:
+            rebuilt += 1
+    assert reused >= 20 and rebuilt >= 4

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from .geometry import ContactMesh
-from .volume import MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, STATUS_OK, overlap_pieces
+from .volume import (MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, STATUS_OK, new_leaf_cache,
+                     overlap_pieces)
 
 DEFAULT_GRID = 48  # columns per side of a piece's footprint grid (accuracy study in tests)
 
@@ -54,7 +55,8 @@ def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRI
     t = np.ascontiguousarray(Ra.T @ (tb - ta))
     out = np.zeros((MAX_PIECES, PIECE_COLS))
     mode = NORMAL_SMOOTH if normal == "smooth" else NORMAL_P1P2
-    n, status = overlap_pieces(a.arrays(), b.arrays(), R, t, grid_n, out, np.zeros(8, np.int64), mode)
+    n, status = overlap_pieces(a.arrays(), b.arrays(), R, t, grid_n, out, np.zeros(8, np.int64), mode,
+                               *new_leaf_cache())
     if status != STATUS_OK:
         import warnings
         warnings.warn(f"contact between {a.name} and {b.name}: status {status} (incomplete result)")

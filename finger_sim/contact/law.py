@@ -41,9 +41,11 @@ def damping_ramp(x, dmax):
 
 
 @njit(cache=True)
-def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out):
+def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out,
+                 leaves, meta):
     """Add the contact loads of one pair into f, tau. pieces_out (MAX_PIECES, PIECE_COLS + 2)
-    receives each piece in world coordinates plus its force and x_dot.
+    receives each piece in world coordinates plus its force and x_dot. leaves, meta: the
+    pair's leaf cache (volume.new_leaf_cache).
     Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
     """
     R1 = rot[i1]
@@ -51,7 +53,7 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, ro
     Rr = R1.T @ R2
     tr = R1.T @ (x[i2] - x[i1])
     raw = np.zeros((MAX_PIECES, PIECE_COLS))
-    npc, status = overlap_pieces(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode)
+    npc, status = overlap_pieces(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode, leaves, meta)
     ftot = 0.0
     depth = 0.0
     vol = 0.0

@@ -34,6 +34,11 @@ MAX_HITS = 12           # surface crossings kept per column
 NORMAL_P1P2 = 0        # n = unit(P1 -> P2), x = |P1 P2|  (MODEL.md section 2 as written)
 NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 - P1) . n
 
+CACHE_OFF = 0           # leaf-pair cache modes of _descend
+CACHE_BUILD = 1
+CACHE_USE = 2
+CACHE_META = 18         # [n recorded (-1 none), margin, R0 (9), t0 (3), region centre (3), radius]
+
 STATUS_OK = 0
 STATUS_OVERFLOW = 1     # a scratch buffer filled up: result incomplete
 STATUS_DEEP = 2         # the inside region flooded too far: penetration beyond the local model
@@ -354,11 +359,16 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
-             cr_key, cr_s, cr_exit, cr_pair, cr_other):
+             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, leaves, nleaves_in, margin):
     """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
-    Returns (npair, nx, ncr, node pairs visited, leaf pairs, status)."""
+    mode CACHE_OFF: the plain descent. CACHE_BUILD: the descent with B's boxes grown by
+    `margin`, recording every leaf pair reached in `leaves` (DFS order; -1 if it overflows);
+    the exact box test still gates the triangle tests. CACHE_USE: no descent; the first
+    `nleaves_in` recorded leaf pairs (a superset while B moved < margin) are tested
+    exactly in the same order, so the result is the same as the plain descent's.
+    Returns (npair, nx, ncr, node pairs visited, leaf pairs, status, leaves recorded)."""
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
     nvA = vA.shape[0]
@@ -388,11 +398,23 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     tv = np.empty((6, 3))             # corners of the triangle pair under test
     stack[0, 0] = 0
     stack[0, 1] = 0
-    ns = 1
-    while ns > 0:
-        ns -= 1
-        ia = stack[ns, 0]
-        ib = stack[ns, 1]
+    ns = 0 if mode == CACHE_USE else 1
+    kc = 0
+    nrec = 0
+    grow = margin if mode == CACHE_BUILD else 0.0
+    while True:
+        if mode == CACHE_USE:
+            if kc >= nleaves_in:
+                break
+            ia = leaves[kc, 0]
+            ib = leaves[kc, 1]
+            kc += 1
+        else:
+            if ns == 0:
+                break
+            ns -= 1
+            ia = stack[ns, 0]
+            ib = stack[ns, 1]
         nvisit += 1
         if bstamp[ib] == 0:
             for i in range(3):
@@ -406,11 +428,26 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                          oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
                          bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
                          bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
-                         ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2]):
+                         ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0] + grow, ohB[ib, 1] + grow,
+                         ohB[ib, 2] + grow):
             continue
         leafA = cA[ia] > 0
         leafB = cB[ib] > 0
         if leafA and leafB:
+            if mode == CACHE_BUILD:
+                if nrec >= 0 and nrec < leaves.shape[0]:
+                    leaves[nrec, 0] = ia
+                    leaves[nrec, 1] = ib
+                    nrec += 1
+                else:
+                    nrec = -1
+                if _obb_disjoint(bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
+                                 oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
+                                 oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
+                                 bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
+                                 bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
+                                 ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2]):
+                    continue    # near enough to record, not touching now
             nleaf += 1
             for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf triangles into A's frame
                 tb = oB[kb]
@@ -552,15 +589,83 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             stack[ns + 1, 1] = rB[ib]
         ns += 2
 
-    return npair, nx, ncr, nvisit, nleaf, status
+    return npair, nx, ncr, nvisit, nleaf, status, nrec
 
 
 @njit(cache=True)
-def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
+def _cache_mode(B, R, t, leaves, meta):
+    """CACHE_USE if the recorded leaf pairs still cover every touching one: no point of the
+    recorded part of B (a ball of radius meta[17] about meta[14:17], B frame) moved more than
+    the margin in A's frame since the recording pose (meta[2:11] R, meta[11:14] t)."""
+    margin = meta[1]
+    if margin <= 0.0:
+        return CACHE_OFF
+    if meta[0] < 0.0:
+        return CACHE_BUILD
+    dr = 0.0
+    for i in range(3):
+        for j in range(3):
+            d = R[i, j] - meta[2 + 3 * i + j]
+            dr += d * d
+    dr = math.sqrt(dr)
+    dc = 0.0
+    for i in range(3):
+        d = t[i] - meta[11 + i]
+        for j in range(3):
+            d += (R[i, j] - meta[2 + 3 * i + j]) * meta[14 + j]
+        dc += d * d
+    if math.sqrt(dc) + dr * meta[17] <= margin:
+        return CACHE_USE
+    return CACHE_BUILD
+
+
+@njit(cache=True)
+def _cache_store(B, R, t, leaves, nrec, meta):
+    """Record the pose and the region (centre, radius in B's frame) of B's recorded leaves."""
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    if nrec < 0:
+        meta[0] = -1.0
+        return
+    c = np.zeros(3)
+    if nrec == 0:
+        c[:] = ocB[0]
+    else:
+        for k in range(nrec):
+            c += ocB[leaves[k, 1]]
+        c /= nrec
+    rad = 0.0
+    ks = nrec if nrec > 0 else 1
+    for k in range(ks):
+        ib = leaves[k, 1] if nrec > 0 else 0
+        h = math.sqrt(ohB[ib, 0] ** 2 + ohB[ib, 1] ** 2 + ohB[ib, 2] ** 2)
+        d = math.sqrt((ocB[ib, 0] - c[0]) ** 2 + (ocB[ib, 1] - c[1]) ** 2 + (ocB[ib, 2] - c[2]) ** 2)
+        rad = max(rad, d + h)
+    meta[0] = float(nrec)
+    for i in range(3):
+        for j in range(3):
+            meta[2 + 3 * i + j] = R[i, j]
+        meta[11 + i] = t[i]
+        meta[14 + i] = c[i]
+    meta[17] = rad
+
+
+def new_leaf_cache(margin=0.0, capacity=20000):
+    """(leaves, meta) for `overlap_pieces`: the recorded leaf pairs of one mesh pair and
+    their pose. margin (mm) 0 turns the cache off."""
+    meta = np.zeros(CACHE_META)
+    meta[0] = -1.0
+    meta[1] = margin
+    return np.zeros((capacity if margin > 0 else 1, 2), np.int64), meta
+
+
+@njit(cache=True)
+def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
-    overwritten. diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
+    overwritten. leaves, meta: the pair's leaf cache (`new_leaf_cache`; margin 0 = off):
+    while B has moved less than the margin since the descent was recorded, the recorded
+    leaf pairs are tested instead of descending the trees (same result, less work). diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
     triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
     Returns (number of pieces, status).
     """
@@ -585,8 +690,12 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode):
     cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
-    npair, nx, ncr, nvisit, nleaf, status = _descend(
-        A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other)
+    mode = _cache_mode(B, R, t, leaves, meta)
+    npair, nx, ncr, nvisit, nleaf, status, nrec = _descend(
+        A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
+        mode, leaves, int(meta[0]), meta[1])
+    if mode == CACHE_BUILD:
+        _cache_store(B, R, t, leaves, nrec, meta)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
