@@ -1,7 +1,9 @@
 """Contact cost of the default finger: its contact pairs at a realistic pose (t = 0.02 s,
 bones pressed by a small tendon pull and the plate forces). Prints the median
-microseconds of each pair's contact (`dynamics.pair_loads`), of one full
-`dynamics.evaluate`, and each pair's result (force, depth, volume) so a change in results is visible.
+microseconds of each pair's contact (`dynamics.pair_loads`) with a full tree descent and
+with the leaf-pair cache reused (a nearby pose: Newton iterates, the next steps), of one
+full `dynamics.evaluate` both ways, and each pair's result (force, depth, volume) so a
+change in results is visible.
 
     python benchmarks/finger_pairs.py [--state /tmp/finger_state.npz]
 
@@ -14,7 +16,7 @@ import os
 import numpy as np
 
 from finger_sim.compile import compile_scene
-from finger_sim.dynamics import evaluate, pair_loads
+from finger_sim.dynamics import contact_caches, evaluate, pair_loads
 from finger_sim.finger.builder import load_finger
 from finger_sim.simulate import Simulation
 from finger_sim.spec import validate_scene
@@ -39,22 +41,28 @@ def main():
     ev = s.ev
     arrays = s.integ.mesh_arrays
     evaluate(m, t, x, q, v, w, ev, arrays)   # fills ev.rot
-    total = 0.0
+    total = total_c = 0.0
+    caches = contact_caches(m)
     for p, name in enumerate(m.pair_names):
         f = np.zeros_like(ev.f)
         tau = np.zeros_like(ev.tau)
         pieces = np.zeros_like(ev.pair_pieces[p])
 
-        def call():
-            return pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, pieces)
+        def call(cache=None):
+            return pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, pieces, cache)
         us = 1e6 * median_seconds(call, args.n)
+        call(caches[p])                                   # records the leaf pairs
+        us_c = 1e6 * median_seconds(lambda: call(caches[p]), args.n)
         total += us
+        total_c += us_c
         npc, status, ftot, depth, vol, _ = call()
-        print(f"{name:>24s}: {us:8.1f} us  pieces {npc} status {status}  "
+        assert call(caches[p]) == (npc, status, ftot, depth, vol, _)
+        print(f"{name:>24s}: {us:8.1f} us, cached {us_c:7.1f} us  pieces {npc} status {status}  "
               f"F = {ftot:.10g} N  depth = {depth:.10g} mm  V = {vol:.10g} mm^3")
     us = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays), args.n)
-    print(f"{'sum of pairs':>24s}: {total:8.1f} us")
-    print(f"{'evaluate':>24s}: {us:8.1f} us")
+    us_c = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays, caches), args.n)
+    print(f"{'sum of pairs':>24s}: {total:8.1f} us, cached {total_c:7.1f} us")
+    print(f"{'evaluate':>24s}: {us:8.1f} us, cached {us_c:7.1f} us")
 
 
 if __name__ == "__main__":
