@@ -1,6 +1,7 @@
 """Contact cost: the condyle-in-socket pair (ball ~5k triangles, socket ~10k, 0.05 mm
-overlap). Prints the median microseconds of one `overlap_pieces` evaluation and, in the
-same run, of one python-fcl all-contacts collide() on the same pair.
+overlap). Prints the median microseconds of one `overlap_pieces` evaluation (full tree
+descent, and with the leaf-pair cache of a nearby earlier call reused) and, in the same
+run, of one python-fcl all-contacts collide() on the same pair.
 
     python benchmarks/contact.py
 """
@@ -31,7 +32,11 @@ def main():
         z = -(5.3 - 5.0) - overlap          # ball centre below the cavity centre
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
         us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *new_leaf_cache()))
-        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation, "
+        cache = new_leaf_cache(0.05)
+        overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *cache)     # records the leaf pairs
+        us_c = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *cache))
+        overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *new_leaf_cache())
+        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation ({us_c:7.1f} us with the leaf cache reused), "
               f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
               f"leaf pairs {diag[1]}, local tris {diag[6]}")
     ma = fcl.BVHModel()
