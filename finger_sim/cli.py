@@ -88,11 +88,13 @@ def cmd_run(args) -> int:
 
 
 def cmd_validate(args) -> int:
-    from .spec import SpecError, load_scene
+    from .finger.builder import is_finger_params, load_finger
+    from .spec import SpecError, load_scene, read_yaml, validate_scene
     bad = []
     for f in args.files:
         try:
-            spec = load_scene(f)
+            # a finger parameter file (params/finger.yaml) is checked as the scene it builds
+            spec = validate_scene(load_finger(f), str(f)) if is_finger_params(read_yaml(f)[0]) else load_scene(f)
         except SpecError as exc:
             bad.append(exc)
             continue

@@ -83,6 +83,17 @@ def test_validate_good_file(capsys):
     assert "valid" in capsys.readouterr().out
 
 
+def test_validate_checks_a_finger_file_as_the_scene_it_builds(tmp_path, capsys):
+    root = Path(__file__).resolve().parents[1]
+    assert main(["validate", str(root / "params" / "finger.yaml")]) == 0
+    assert "valid (6 bodies" in capsys.readouterr().out
+    bad = root / "params" / "finger.yaml"
+    f = tmp_path / "cut.yaml"    # a finger file with a typo: its own key is named
+    f.write_text(bad.read_text().replace("plate_force:", "plate_forse:").replace("../meshes", str(root / "meshes")))
+    assert main(["validate", str(f)]) == 2
+    assert "plate_forse" in capsys.readouterr().err
+
+
 def test_validate_lists_every_problem_without_traceback(tmp_path, capsys):
     p = write(tmp_path, BAD)
     assert main(["validate", str(p)]) == 2
