@@ -37,6 +37,10 @@ ligaments:
     check_rein:  {ulnar: {k: 40, eps_star: 0.156}, radial: {k: 40, eps_star: 0.115}}
 orl: {ulnar: {k: 1500, eps_star: 0.0726}, radial: {k: 1500, eps_star: 0.0578}}
 fdp: {k: 5000, eps_star: 0.01}
+# rest lengths (not set: mode extended, zero strain at the assembled extended pose). Options:
+# {mode: rest_pose, pip: 30, dip: 15}: strain eps*/4 there with the table's eps*;
+# {mode: range, range: {pip: 100, dip: 80}}: the mechanostat on the rigidly posed bones (eps*
+# and l0 from l_rest and l_max; the unloaded finger then rests at PIP 28.5, DIP 12.9 deg)
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
 drive: {ramp: {rate: 10.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start
