@@ -1,5 +1,5 @@
 """Finger protocols end to end on a coarse mesh (12 segments per circle, ~2k triangles per
-bone): flexion (columns, figures, seating), the ORL's coupling, rest, and the
+bone): flexion (columns, figures, seating), the ORL's coupling, rest, force-hold, and the
 mechanostat estimate (formula and iteration)."""
 from __future__ import annotations
 
@@ -120,3 +120,22 @@ def test_estimate_reads_lengths_at_the_resting_angles():
     k = int(np.argmin(np.abs(dip - 15.0)))
     assert lr == pytest.approx(10.0 + 0.01 * dip[k]) and lm == pytest.approx(10.6)
     assert est["pip_check_rein_ulnar"][2] is None and any("never longer" in w for w in warn)
+
+
+def test_force_hold_holds_the_commanded_tension_and_the_welded_angle(coarse, tmp_path):
+    """Short force-hold (no settling): the FDP tension follows the force drive after its
+    0.1 s ramp, a welded DIP stays at its angle, and the table, summary and runs are written."""
+    code = main(["run", PARAMS, "--protocol", "force-hold", "--out", str(tmp_path), "--set", f"meshes={coarse}",
+                 "--set", "protocols.force-hold.forces=[1.5]",
+                 "--set", "protocols.force-hold.holds=[null, {joint: dip, angle: 30}]", "--t-end", "0.15", "-q"])
+    assert code == 0
+    import csv
+    with open(tmp_path / "force_hold.csv") as fh:
+        assert [r["variant"] for r in csv.DictReader(fh)] == ["F1.5N_free", "F1.5N_dip30"]
+    free = read_csv(tmp_path / "F1.5N_free" / "timeseries.csv")
+    assert free["fdp_force_N"][-1] == pytest.approx(1.5, rel=0.02)
+    held = read_csv(tmp_path / "F1.5N_dip30" / "timeseries.csv")
+    assert np.allclose(held["dip_flexion_deg"], 30.0, atol=0.01)
+    assert "dip_force_N" not in held            # the welded pair's contact is dropped
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert set(s) == {"F1.5N_free", "F1.5N_dip30"} and s["F1.5N_free"]["settled"] is False
