@@ -274,6 +274,7 @@ def _rest_pose_lengths(scene, finger, assembly, lm, source):
       geometric start of the estimate-ligaments iteration, with no simulation.
 
     The default, mode extended, takes the length at the extended assembly (zero strain)."""
+    from ..forces.ligament import estimate_parameters
     rl = finger.get("rest_lengths") or {}
     mode = rl.get("mode", "extended")
     if mode == "extended":
@@ -299,8 +300,9 @@ def _rest_pose_lengths(scene, finger, assembly, lm, source):
             continue
         l_rest, l_max = rest[name], longest[name]
         if mode == "range" and l_max > l_rest * (1.0 + 1e-6):
-            e["eps_star"] = 4.0 * (l_max - l_rest) / (5.0 * l_rest - l_max)
-        e["rest_length"] = 4.0 * l_rest / (float(e["eps_star"]) + 4.0)
+            e["eps_star"], e["rest_length"] = estimate_parameters(l_rest, l_max)
+        else:
+            e["rest_length"] = 4.0 * l_rest / (float(e["eps_star"]) + 4.0)
 
 
 def _pose(scene, finger, assembly, lm, source):

@@ -39,12 +39,17 @@ def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
 FORCE_DRAG = 40.0
 
 
+def with_drag(params, drag):
+    """params with integrator.drag set to `drag` (1/s) unless they give one (in place)."""
+    params["integrator"] = {"drag": drag, **(params.get("integrator") or {})}
+    return params
+
+
 def force_params(params, table, hold=None, drag=FORCE_DRAG):
     """Params for FDP force control by `table` ([t s, F N] rows), one joint optionally welded;
     integrator.drag set to `drag` unless the params give one."""
-    p = copy.deepcopy(params)
+    p = with_drag(copy.deepcopy(params), drag)
     p["drive"] = {"type": "force", "table": table}
-    p["integrator"] = {"drag": drag, **(p.get("integrator") or {})}
     if hold:
         p.setdefault("welds", {})[hold["joint"]] = {"angle": float(hold["angle"])}
     return p
@@ -88,6 +93,7 @@ def pcl_dorsal_cut(ctx: Context) -> int:
     FDP force vs PIP angle, the angle where it falls below 0.1 N, PCL central lengths."""
     opts = ctx.protocol_options("pcl-dorsal-cut")
     F = float(opts.get("force", 2.5))
+    drag = float(opts.get("drag", FORCE_DRAG))
     # 2.5 N reaches full flexion (PIP 76 deg) by 0.85 s; after the release the PIP returns at
     # about 40 deg/s (drag-limited)
     t_hold = float(opts.get("hold_s", 1.2))
@@ -97,7 +103,7 @@ def pcl_dorsal_cut(ctx: Context) -> int:
         p["ligaments"]["pip"]["pcl_dorsal"][s]["enabled"] = False
     p.setdefault("welds", {})["dip"] = {"angle": float(opts.get("dip_angle", 0.0))}
     table = [[0.0, 0.0], [0.1, F], [t_hold, F], [t_hold + 0.02, 0.0], [max(t_end, t_hold + 0.05), 0.0]]
-    code, d1, _, _ = simulate(ctx, force_params(p, table, drag=float(opts.get("drag", FORCE_DRAG))),
+    code, d1, _, _ = simulate(ctx, force_params(p, table, drag=drag),
                               ctx.out / "force_release", t_end,
                               info={"protocol": "pcl-dorsal-cut", "run": "force_release"}, name="force_release")
     s = {}
@@ -112,7 +118,7 @@ def pcl_dorsal_cut(ctx: Context) -> int:
     p2, t2 = flexion_settings(p, opts_f)
     # without its dorsal PCL the joint is barely held: undamped, the pull throws MP and plate
     # about and the plate jams on the head at PIP 28 deg (46 N); with drag the PIP flexes to 78
-    p2["integrator"] = {"drag": float(opts.get("drag", FORCE_DRAG)), **(p2.get("integrator") or {})}
+    with_drag(p2, drag)
     c2, d2, _, _ = simulate(ctx, p2, ctx.out / "flexion", ctx.t_end or t2, stop=full_flexion_stop(40.0),
                             info={"protocol": "pcl-dorsal-cut", "run": "flexion"}, name="flexion")
     code = code or c2
