@@ -98,15 +98,11 @@ def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None, caches=None):
 
 _NO_CACHE = new_leaf_cache()
 
-# mm: a pair's recorded leaf pairs are reused while its bodies move less than this relative
-# to each other (a few Newton iterates and steps of a quasi-static pull); boxes grown by it
-# add a few per cent of leaf tests at the recording
-CACHE_MARGIN = 0.05
 
-
-def contact_caches(model, margin=CACHE_MARGIN):
-    """One leaf-pair cache per contact pair (mutable state, kept beside the model)."""
-    return [new_leaf_cache(margin) for _ in model.pair_names]
+def contact_caches(model):
+    """One leaf-pair cache per contact pair (mutable state, kept beside the model), with the
+    margin integrator.cache_margin."""
+    return [new_leaf_cache(model.integrator["cache_margin"]) for _ in model.pair_names]
 
 
 def pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces_out, cache=None):

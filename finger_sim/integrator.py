@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .dynamics import CACHE_MARGIN, Evaluation, contact_caches, evaluate
+from .dynamics import Evaluation, contact_caches, evaluate
 from .jacobian import JacobianAssembler, contact_stiffness
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
@@ -53,7 +53,7 @@ class Integrator:
         self.ndof = 6 * len(self.free)
         self.assembler = JacobianAssembler(model, self.free)
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
-        self.caches = contact_caches(model, float(cfg.get("cache_margin", CACHE_MARGIN)))
+        self.caches = contact_caches(model)
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
         self.J = None

@@ -444,7 +444,9 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # residual is this small -- the faceted contact force's own noise floor; 0 = off
         "residual_tol": c.number(integ, "residual_tol", "integrator", default=0.0, min_value=0.0),
         # cache_margin (mm): contact pairs reuse their tree descent while they move less than
-        # this (dynamics.CACHE_MARGIN; same results); 0 = descend on every evaluation
+        # this relative to each other (same results; a few Newton iterates and steps of a
+        # quasi-static pull; boxes grown by it add a few per cent of leaf tests when recording);
+        # 0 = descend on every evaluation
         "cache_margin": c.number(integ, "cache_margin", "integrator", default=0.05, min_value=0.0),
         "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "hybrid", "fd"), default="analytic"),
         # solver: dynamic (implicit time integration) or static (quasi-static equilibrium path)

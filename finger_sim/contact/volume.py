@@ -626,17 +626,14 @@ def _cache_store(B, R, t, leaves, nrec, meta):
     if nrec < 0:
         meta[0] = -1.0
         return
+    # the recorded B leaves, or B's root box when nothing was near
+    nodes = leaves[:nrec, 1] if nrec > 0 else np.zeros(1, np.int64)
     c = np.zeros(3)
-    if nrec == 0:
-        c[:] = ocB[0]
-    else:
-        for k in range(nrec):
-            c += ocB[leaves[k, 1]]
-        c /= nrec
+    for ib in nodes:
+        c += ocB[ib]
+    c /= nodes.shape[0]
     rad = 0.0
-    ks = nrec if nrec > 0 else 1
-    for k in range(ks):
-        ib = leaves[k, 1] if nrec > 0 else 0
+    for ib in nodes:
         h = math.sqrt(ohB[ib, 0] ** 2 + ohB[ib, 1] ** 2 + ohB[ib, 2] ** 2)
         d = math.sqrt((ocB[ib, 0] - c[0]) ** 2 + (ocB[ib, 1] - c[1]) ** 2 + (ocB[ib, 2] - c[2]) ** 2)
         rad = max(rad, d + h)
@@ -665,8 +662,9 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
     overwritten. leaves, meta: the pair's leaf cache (`new_leaf_cache`; margin 0 = off):
     while B has moved less than the margin since the descent was recorded, the recorded
-    leaf pairs are tested instead of descending the trees (same result, less work). diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing
-    triangle pairs, edge crossings, inside vertices of A and of B, local triangles.
+    leaf pairs are tested instead of descending the trees (same result, less work).
+    diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing triangle
+    pairs, edge crossings, inside vertices of A and of B, local triangles.
     Returns (number of pieces, status).
     """
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
