@@ -52,4 +52,4 @@ landmarks:
   orl_path_7_ulnar: [8.935, -2.5024, -4.0679]
   orl_path_8_ulnar: [6.0809, -2.969, -4.8487]
   orl_path_9_ulnar: [2.2454, -2.8769, -6.2614]
-measures: {dip_head_thickness: 5.5946, dip_joint_thickness_external: 11.3, volume_mm3: 1076.2064, length_x: 28.2293, triangles: 9138}
+measures: {dip_head_thickness: 5.5946, dip_joint_thickness_external: 11.3, volume_mm3: 1071.6317, length_x: 28.2293, triangles: 9330}

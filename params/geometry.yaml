@@ -183,8 +183,14 @@ dp:
 # range without bone-bone interpenetration. Ranges: active PIP flexion about 100-110 deg,
 # DIP 80-90 deg (typical normal range of motion). [CHOICE]
 flexion_recess:
-  pip: {range_deg: 105.0, step_deg: 5.0, base_zone: 8.0}
-  dip: {range_deg: 85.0, step_deg: 5.0, base_zone: 6.0}
+  # plate_tilt_deg / plate_from_deg: the subcondylar fossa the palmar plate hangs in, in deep
+  # flexion: the plate tilted that far palmar about its hinge, carried along with the
+  # distal base from that flexion angle to range_deg; plate_x_min (mm from the axis, x):
+  # the fossa stops there, short of the A2 / A4 pulley and check-rein sites [CHOICE]
+  pip: {range_deg: 105.0, step_deg: 5.0, base_zone: 8.0,
+        plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -9.5}
+  dip: {range_deg: 85.0, step_deg: 5.0, base_zone: 6.0,
+        plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -5.0}
 
 palmar_plates:
   vp_pip:

@@ -284,3 +284,35 @@ def test_flexion_about_axis_without_bone_overlap(coarse, joint, angles):
             off = np.asarray(asm["bodies"]["dp"]["position"]) - np.asarray(asm["bodies"]["mp"]["position"])
             bb = bb.translate(tuple(off))
         assert (a ^ bb).volume() < 1e-3, (joint, ang, (a ^ bb).volume())
+
+
+@pytest.mark.parametrize("joint,angles", [("pip", (60.0, 80.0, 95.0)), ("dip", (60.0, 75.0))])
+def test_palmar_plate_has_a_seat_through_the_flexion_range(coarse, joint, angles):
+    """Flexed about its axis (rigidly, exact CSG volumes), the distal bone carries its plate's
+    hinge around the head; some angle of the plate about that hinge must leave the plate
+    clear of the proximal bone, or the plate wedges between the distal lip and the neck and
+    stops the joint (it did at PIP ~80 deg before the subcondylar fossa)."""
+    asm, meshes, lms = _load_set(coarse[0])
+    prox, dist, plate = ("pp", "mp", "vp_pip") if joint == "pip" else ("mp", "dp", "vp_dip")
+    pos = {b: np.asarray(asm["bodies"][b]["position"], float) for b in pm.BODIES}
+    A = pos[prox] + np.asarray(lms[prox]["landmarks"][f"{joint}_axis_center"], float)
+    H = pos[dist] + np.asarray(lms[dist]["landmarks"][f"{plate}_hinge"], float)
+    a = _manifold(meshes[prox]).translate(tuple(pos[prox]))
+    b = _manifold(meshes[plate])
+
+    def rot(deg, c):
+        T = trimesh.transformations.rotation_matrix(np.radians(deg), [0, 0, 1], c)
+        return T
+
+    for th in angles:
+        Tj = rot(-th, A)                               # flex the distal bone (and the hinge)
+        Hw = Tj[:3, :3] @ (H - A) + A
+        free = []
+        for phi in range(0, 151, 2):                   # turn the plate back about its hinge
+            T = rot(phi, Hw) @ Tj
+            T[:3, 3] += T[:3, :3] @ pos[plate]
+            if (a ^ b.transform(np.ascontiguousarray(T[:3, :]))).volume() < 1e-3:
+                free.append(phi)
+        assert free, (joint, th)
+        # the plate hangs no more than ~45 deg palmar of the proximal bone's axis
+        assert min(free) - th <= 45.0, (joint, th, min(free))

@@ -132,3 +132,32 @@ def test_rest_pose_rest_lengths_give_quarter_eps_star_at_the_rest_pose():
             assert m.elem_l0[e] == pytest.approx(ext.elem_l0[ext.elem_names.index("fdp")])
         else:
             assert strain == pytest.approx(m.elem_eps_star[e] / 4.0, rel=1e-6), name
+
+
+@pytest.mark.parametrize("weld", ["pip", "dip"])
+def test_weld_at_90_keeps_the_plate_on_its_hinge_and_off_the_head(weld):
+    """Posed at 90 deg, the plate rides with its distal bone: its hinge point (plate frame)
+    lands on the hinge anchor (distal bone frame), and it is turned back about that hinge
+    to where it overlaps the proximal head least (exact CSG volumes). The plate of a
+    joint posed past its range once stayed behind at the extended pose, 5 mm off its hinge."""
+    import manifold3d as mf
+    import trimesh
+    from finger_sim.quat import quat_to_mat
+    scene = load_finger(PARAMS, sets=[f"welds.{weld}.angle=90"])
+    b, j = scene["bodies"], scene["joints"][f"vp_{weld}_hinge"]
+    plate, head = f"vp_{weld}", ("pp" if weld == "pip" else "mp")
+
+    def world(body, p):
+        return quat_to_mat(np.array(b[body]["quaternion"])) @ np.asarray(p, float) + np.asarray(b[body]["position"], float)
+
+    # the hinge anchor is stored in world coordinates at the posed start
+    hinge_on_plate = world(plate, np.zeros(3))
+    assert np.linalg.norm(hinge_on_plate - np.asarray(j["anchor"], float)) < 1e-6
+
+    def solid(body):
+        m = trimesh.load(b[body]["mesh"]["file"])
+        v = m.vertices @ quat_to_mat(np.array(b[body]["quaternion"])).T + np.asarray(b[body]["position"], float)
+        return mf.Manifold(mf.Mesh(vert_properties=np.asarray(v, np.float32), tri_verts=np.asarray(m.faces, np.uint32)))
+
+    v_posed = (solid(plate) ^ solid(head)).volume()
+    assert v_posed < (0.05 if weld == "pip" else 2.0), v_posed      # the DIP at 90 is past its 85 deg range

@@ -189,35 +189,65 @@ def _rot_z(deg):
     return [[math.cos(a), -math.sin(a), 0.0], [math.sin(a), math.cos(a), 0.0], [0.0, 0.0, 1.0]]
 
 
-def _seat_plate(bodies, hinge, plate, head_body, T):
+_SOLIDS: dict = {}
+
+
+def _solid(path):
+    """manifold3d solid of a mesh file, loaded once per path and process."""
     import numpy as np
     import trimesh
-    from ..contact import penetration
+    import manifold3d as mf
+    key = str(path)
+    if key not in _SOLIDS:
+        m = trimesh.load(path)
+        _SOLIDS[key] = mf.Manifold(mf.Mesh(vert_properties=np.asarray(m.vertices, np.float32),
+                                           tri_verts=np.asarray(m.faces, np.uint32)))
+    return _SOLIDS[key]
+
+
+K_SEAT = 300          # half-degrees: a plate hangs up to ~150 deg back from its bone in deep flexion
+
+
+def _seat_plate(bodies, hinge, plate, head_body, T):
+    """The plate turned back about its hinge up to 150 deg to the first angle (0.5 deg
+    resolution) where it clears the head. Overlaps are exact CSG volumes: a plate turned
+    with its distal bone can lie deep inside the head, beyond what the contact kernel models."""
+    import numpy as np
+    import trimesh
     parent = hinge["parent"]
     Rp, tp = T[parent]
     a = Rp @ np.array(hinge["anchor"], float) + tp
     ax = Rp @ np.array(hinge["axis"], float)
     R0, t0 = T[plate]
-    Rh, th = T[head_body]
 
-    def pose_of(b, R, t):
-        P = np.eye(4)
-        P[:3, :3] = R
-        P[:3, 3] = R @ np.array(bodies[b]["position"], float) + t
-        return P
+    def placed(b, R, t):
+        M = np.zeros((3, 4))
+        M[:, :3] = R
+        M[:, 3] = R @ np.array(bodies[b]["position"], float) + t
+        return _solid(bodies[b]["mesh"]["file"]).transform(M)
 
-    mesh_p = trimesh.load(bodies[plate]["mesh"]["file"])
-    mesh_h = trimesh.load(bodies[head_body]["mesh"]["file"])
-    Ph = pose_of(head_body, Rh, th)
-    best = (R0, t0)
-    for k in range(0, 181):
-        phi = np.radians(0.5 * k)
-        Rk = trimesh.transformations.rotation_matrix(phi, ax, a)[:3, :3]
-        R, t = Rk @ R0, Rk @ (t0 - a) + a
-        if penetration(mesh_p, pose_of(plate, R, t), mesh_h, Ph, grid_n=16)[0] <= 0.0:
-            return R, t
-        best = (R, t)
-    return best
+    head = placed(head_body, *T[head_body])
+    body = placed(plate, R0, t0)
+
+    def turned(k):                       # k half-degrees back about the hinge
+        Tk = trimesh.transformations.rotation_matrix(np.radians(0.5 * k), ax, a)
+        return Tk[:3, :3] @ R0, Tk[:3, :3] @ (t0 - a) + a, np.ascontiguousarray(Tk[:3, :])
+
+    def overlap(k):
+        return (head ^ body.transform(turned(k)[2])).volume()
+
+    # 2-deg steps to the first clear angle, then the first clear half-degree before it;
+    # beyond the joint's range no angle clears: the least overlap then
+    least = (np.inf, 0)
+    for k in range(0, K_SEAT + 1, 4):
+        v = overlap(k)
+        if v <= 1e-6:
+            for j in range(max(0, k - 3), k):
+                if overlap(j) <= 1e-6:
+                    return turned(j)[:2]
+            return turned(k)[:2]
+        least = min(least, (v, k))
+    return turned(least[1])[:2]
 
 
 def _pose_transforms(scene, assembly, lm, pose, source):
@@ -320,7 +350,7 @@ def _pose(scene, finger, assembly, lm, source):
     bodies, joints = scene["bodies"], scene["joints"]
     T = _pose_transforms(scene, assembly, lm, pose, source)
     for b, (R, t) in T.items():
-        if not np.allclose(R, np.eye(3)):
+        if not (np.allclose(R, np.eye(3)) and np.allclose(t, 0.0)):    # a seated plate may only translate
             body = bodies[b]
             body["position"] = (R @ np.array(body["position"], float) + t).tolist()
             body["quaternion"] = quat_mul(quat_from_mat(R), np.array(body["quaternion"], float)).tolist()

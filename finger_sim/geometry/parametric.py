@@ -315,8 +315,6 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
         return sweep - _barrels(hp, 0.5 * cl, n).translate(tuple(float(v) for v in -_head_axis(hp)))
 
     P_rec = P["flexion_recess"]
-    pp_solid = pp_solid - recess(mp_solid, hpip, cl_pip, P_rec["pip"]).translate(tuple(float(v) for v in A_pip))
-    mp_solid = mp_solid - recess(dp_solid, hdip, cl_dip, P_rec["dip"]).translate(tuple(float(v) for v in A_dip))
 
     # --- palmar plates (built in the proximal bone's frame, then moved to the hinge)
     def plate(bone, hp, neck, A, cl, spec, lip_end):
@@ -355,6 +353,39 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
 
     vp_pip_solid, H_pip_pp, xp_pip = plate(pp, hpip, neck_pp, A_pip, cl_pip, vpp, mp["lip_end_angle"])
     vp_dip_solid, H_dip_mp, xp_dip = plate(mp, hdip, neck_mp, A_dip, cl_dip, vpd, dp["lip_end_angle"])
+
+    def plate_fossa(plate_solid, H, A, spec):
+        """Where the plate lies in deep flexion (proximal bone frame): the plate tilted
+        tilt_deg palmar about its hinge, its hinge carried along the hinge's circle about the
+        axis from from_deg to the recess range. The plate's attached end follows the distal
+        base around the head while the plate hangs proximally along the neck; without this
+        subcondylar fossa the plate wedges between the distal lip and the neck (PIP ~65 deg)."""
+        tilt, a0 = spec.get("plate_tilt_deg"), spec.get("plate_from_deg")
+        if tilt is None:
+            return mf.Manifold()
+        a1 = spec["range_deg"]
+        k = max(1, int(np.ceil((a1 - a0) / spec["step_deg"])))
+        Hc = tuple(float(v) for v in -H)
+        tilted = plate_solid.translate(Hc).rotate((0.0, 0.0, float(tilt)))    # about the hinge
+        r = H - A
+        copies = []
+        for i in range(k + 1):
+            th = np.radians(-(a0 + (a1 - a0) * i / k))
+            Hth = A + np.array([r[0] * np.cos(th) - r[1] * np.sin(th), r[0] * np.sin(th) + r[1] * np.cos(th), 0.0])
+            copies.append(tilted.translate(tuple(float(v) for v in Hth)))
+        fossa = mf.Manifold.batch_boolean(copies, mf.OpType.Add)
+        # it ends short of the shaft's pulley and check-rein sites (x from the axis)
+        x0 = A[0] + spec.get("plate_x_min", -1e3)
+        return fossa ^ mf.Manifold.cube((200.0, 200.0, 200.0), False).translate((float(x0), -100.0, -100.0))
+
+    # the flexion recesses: swept distal base, then the plate's fossa (never the condyles)
+    pp_solid = pp_solid - recess(mp_solid, hpip, cl_pip, P_rec["pip"]).translate(tuple(float(v) for v in A_pip)) \
+        - (plate_fossa(vp_pip_solid, H_pip_pp, A_pip, P_rec["pip"])
+           - _barrels(hpip, 0.5 * cl_pip, n))
+    mp_solid = mp_solid - recess(dp_solid, hdip, cl_dip, P_rec["dip"]).translate(tuple(float(v) for v in A_dip)) \
+        - (plate_fossa(vp_dip_solid, H_dip_mp, A_dip, P_rec["dip"])
+           - _barrels(hdip, 0.5 * cl_dip, n))
+
     vp_pip_solid = vp_pip_solid.translate(tuple(float(v) for v in -H_pip_pp))
     vp_dip_solid = vp_dip_solid.translate(tuple(float(v) for v in -H_dip_mp))
 
