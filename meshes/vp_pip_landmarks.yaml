@@ -6,12 +6,12 @@ mesh: vp_pip.stl
 landmarks:
   hinge: [0.0, 0.0, 0.0]
   a3_pulley_1: [-1.3281, -2.4553, 0.0]
-  a3_pulley_2: [-5.6967, -1.1633, 0.0]
-  cr_attach_radial: [-6.3841, 1.4716, 3.4]
+  a3_pulley_2: [-5.4648, -0.8321, 0.0]
+  cr_attach_radial: [-4.7765, 0.9408, 3.4]
   acl_palmar_radial: [-3.1289, 0.4584, 4.4]
-  cr_attach_ulnar: [-6.3841, 1.4711, -3.4]
+  cr_attach_ulnar: [-4.7765, 1.1456, -3.4]
   acl_palmar_ulnar: [-3.1289, 0.4584, -4.4]
   normal_point: [-2.6169, -1.1709, 0.0]
   normal_dir: [0.1736, 0.9848, 0.0]
   joint_axis_center: [-1.5786, 4.7179, 0.0]
-measures: {volume_mm3: 122.6379, length_x: 6.5751, triangles: 698}
+measures: {volume_mm3: 93.2809, length_x: 4.9674, triangles: 528}

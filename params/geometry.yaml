@@ -188,7 +188,7 @@ flexion_recess:
   # distal base from that flexion angle to range_deg; plate_x_min (mm from the axis, x):
   # the fossa stops there, short of the A2 / A4 pulley and check-rein sites [CHOICE]
   pip: {range_deg: 105.0, step_deg: 5.0, base_zone: 8.0,
-        plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -9.5}
+        plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -10.5}
   dip: {range_deg: 85.0, step_deg: 5.0, base_zone: 6.0,
         plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -5.0}
 
@@ -199,7 +199,7 @@ palmar_plates:
     dorsal_limit: 1.0       # plate stays palmar to y = axis_y - 1.0 - edge_drop (z/half_width)^2 [CHOICE]
     edge_drop: 2.0
     gap_to_lip_deg: 3.0     # angular gap to the MP palmar lip at extension (0.2-0.3 mm) [CHOICE]
-    proximal_angle: -165.0  # proximal end of the plate about the PIP axis [BOWERS]
+    proximal_angle: -130.0  # proximal end of its rigid, fibrocartilaginous part about the PIP axis; the membranous part is the check reins [BOWERS][CHOICE]
   vp_dip:
     thickness: 1.5
     half_width: 3.4
