@@ -299,8 +299,7 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
     # would hit when flexed about the joint axis over the documented range (subcondylar
     # fossa palmar to the neck); the distal base and copies scaled about the axis by
     # (1 + c/Rs)^(+-1) are swept, so the recess keeps a margin of about the joint clearance
-    # around the base's path; the dilated condyle barrels (bodies of revolution about the
-    # axis) are removed from the sweep, so the condyles are never touched.
+    # around the base's path (distal bone's frame, origin on the axis).
     def recess(base_solid, hp, cl, spec):
         zone = mf.Manifold.cube((spec["base_zone"] + 20.0, 60.0, 60.0), False).translate((-20.0, -30.0, -30.0))
         base = base_solid ^ zone
@@ -308,11 +307,7 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
         scaled = (base, base.scale((sig, sig, 1.0)), base.scale((1.0 / sig, 1.0 / sig, 1.0)))  # radial only
         k = max(1, int(np.ceil(spec["range_deg"] / spec["step_deg"])))
         copies = [b.rotate((0.0, 0.0, -spec["range_deg"] * i / k)) for i in range(1, k + 1) for b in scaled]
-        sweep = mf.Manifold.batch_boolean(copies, mf.OpType.Add)
-        # never cut into the condyles: remove the condyle barrels dilated by the clearance
-        # (bodies of revolution about the axis) from the swept region
-        # (half the clearance: the recess then keeps >= c/2 from the distal base)
-        return sweep - _barrels(hp, 0.5 * cl, n).translate(tuple(float(v) for v in -_head_axis(hp)))
+        return mf.Manifold.batch_boolean(copies, mf.OpType.Add)
 
     P_rec = P["flexion_recess"]
 
@@ -378,13 +373,16 @@ def build_geometry(params: dict, resolution: int | None = None) -> Geometry:
         x0 = A[0] + spec.get("plate_x_min", -1e3)
         return fossa ^ mf.Manifold.cube((200.0, 200.0, 200.0), False).translate((float(x0), -100.0, -100.0))
 
-    # the flexion recesses: swept distal base, then the plate's fossa (never the condyles)
-    pp_solid = pp_solid - recess(mp_solid, hpip, cl_pip, P_rec["pip"]).translate(tuple(float(v) for v in A_pip)) \
-        - (plate_fossa(vp_pip_solid, H_pip_pp, A_pip, P_rec["pip"])
-           - _barrels(hpip, 0.5 * cl_pip, n))
-    mp_solid = mp_solid - recess(dp_solid, hdip, cl_dip, P_rec["dip"]).translate(tuple(float(v) for v in A_dip)) \
-        - (plate_fossa(vp_dip_solid, H_dip_mp, A_dip, P_rec["dip"])
-           - _barrels(hdip, 0.5 * cl_dip, n))
+    def carve(bone_solid, base_solid, plate_solid, H, A, hp, cl, spec):
+        """The proximal bone minus the swept distal base and the plate's fossa, but never its
+        condyles: the condyle barrels dilated by half the clearance (bodies of revolution
+        about the axis) are kept, so the recess stays >= c/2 from the distal base."""
+        keep = _barrels(hp, 0.5 * cl, n)
+        sweep = recess(base_solid, hp, cl, spec).translate(tuple(float(v) for v in A))
+        return bone_solid - (sweep - keep) - (plate_fossa(plate_solid, H, A, spec) - keep)
+
+    pp_solid = carve(pp_solid, mp_solid, vp_pip_solid, H_pip_pp, A_pip, hpip, cl_pip, P_rec["pip"])
+    mp_solid = carve(mp_solid, dp_solid, vp_dip_solid, H_dip_mp, A_dip, hdip, cl_dip, P_rec["dip"])
 
     vp_pip_solid = vp_pip_solid.translate(tuple(float(v) for v in -H_pip_pp))
     vp_dip_solid = vp_dip_solid.translate(tuple(float(v) for v in -H_dip_mp))
