@@ -194,14 +194,12 @@ _SOLIDS: dict = {}
 
 def _solid(path):
     """manifold3d solid of a mesh file, loaded once per path and process."""
-    import numpy as np
     import trimesh
-    import manifold3d as mf
+    from ..geometry.primitives import manifold_from_arrays
     key = str(path)
     if key not in _SOLIDS:
         m = trimesh.load(path)
-        _SOLIDS[key] = mf.Manifold(mf.Mesh(vert_properties=np.asarray(m.vertices, np.float32),
-                                           tri_verts=np.asarray(m.faces, np.uint32)))
+        _SOLIDS[key] = manifold_from_arrays(m.vertices, m.faces)
     return _SOLIDS[key]
 
 
