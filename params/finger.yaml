@@ -14,6 +14,8 @@ mass_scale: 100         # quasi-static mass scaling (finger_sim/finger/builder.p
 # normal: smooth -- the P1->P2 direction on faceted, thin curved overlaps jitters sideways
 # (benchmarks/resolution.py); interpolated vertex normals give its smooth-surface limit.
 contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
+# one pair's own values: --set contact.pairs.vp_dip.stiffness=500 (pairs pip, dip, vp_pip, vp_dip;
+# enabled: false removes that pair)
 # position_tol: Newton stops once its update moves every body < 2e-5 mm / rad (0.02 N at K = 1000
 # N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6)
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5}

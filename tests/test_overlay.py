@@ -118,7 +118,8 @@ def test_range_rest_lengths_give_mechanostat_strains_at_rest_and_longest():
 
 def test_rest_pose_rest_lengths_give_quarter_eps_star_at_the_rest_pose():
     """rest_lengths.mode=rest_pose: every ligament (not the FDP) has strain eps*/4 when the
-    finger is posed at its resting angles (PIP 30, DIP 15 deg), the mechanostat's rest."""
+    finger is posed at its resting angles (PIP 30, DIP 15 deg), the mechanostat's rest; the
+    FDP starts just taut there (not slack by the pose's excursion)."""
     from finger_sim.compile import compile_scene
     from finger_sim.simulate import Simulation
     from finger_sim.spec import validate_scene
@@ -128,8 +129,9 @@ def test_rest_pose_rest_lengths_give_quarter_eps_star_at_the_rest_pose():
     ext = compile_scene(validate_scene(load_finger(PARAMS), "ext"))
     for e, name in enumerate(m.elem_names):
         strain = (s.ev.elem_len[e] - m.elem_l0[e]) / m.elem_l0[e]
-        if name == "fdp":
-            assert m.elem_l0[e] == pytest.approx(ext.elem_l0[ext.elem_names.index("fdp")])
+        if name == "fdp":   # just taut at the posed start, shorter than in extension
+            assert s.ev.elem_len[e] == pytest.approx(m.elem_l0[e], rel=1e-9)
+            assert m.elem_l0[e] < ext.elem_l0[ext.elem_names.index("fdp")] - 1.0
         else:
             assert strain == pytest.approx(m.elem_eps_star[e] / 4.0, rel=1e-6), name
 
@@ -161,3 +163,13 @@ def test_weld_at_90_keeps_the_plate_on_its_hinge_and_off_the_head(weld):
 
     v_posed = (solid(plate) ^ solid(head)).volume()
     assert v_posed < (0.05 if weld == "pip" else 2.0), v_posed      # the DIP at 90 is past its 85 deg range
+
+
+def test_contact_pairs_take_their_own_values_or_drop_out():
+    scene = load_finger(PARAMS, sets=["contact.pairs.vp_dip.stiffness=500", "contact.pairs.vp_pip.enabled=false"])
+    pairs = {c["name"]: c for c in scene["contacts"]}
+    assert set(pairs) == {"pip", "dip", "vp_dip"}
+    assert pairs["vp_dip"]["stiffness"] == 500 and pairs["pip"]["stiffness"] == 1000
+    assert pairs["vp_dip"]["damping"] == pairs["pip"]["damping"] == 1
+    with pytest.raises(SpecError, match="contact.pairs"):
+        load_finger(PARAMS, sets=["contact.pairs.knee.stiffness=1"])

@@ -139,3 +139,44 @@ def test_force_hold_holds_the_commanded_tension_and_the_welded_angle(coarse, tmp
     assert "dip_force_N" not in held            # the welded pair's contact is dropped
     s = json.loads((tmp_path / "summary.json").read_text())
     assert set(s) == {"F1.5N_free", "F1.5N_dip30"} and s["F1.5N_free"]["settled"] is False
+
+
+def _fake_sim(tension, excursion, pip, dip):
+    """The pieces of a Simulation that full_flexion_stop reads: MP and DP turned about -z."""
+    from types import SimpleNamespace
+
+    from finger_sim.quat import quat_from_mat
+
+    def rz(deg):
+        a = np.radians(-deg)
+        return quat_from_mat(np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]]))
+    m = SimpleNamespace(elem_names=["fdp"], pair_names=["pip"], body_names=["pp", "mp", "dp"],
+                        joint_names=["fdp_slide"])
+    ev = SimpleNamespace(elem_tension=np.array([tension]), pair_depth=np.array([0.01]),
+                         joint_pos=np.array([excursion]))
+    return SimpleNamespace(m=m, ev=ev, q=np.array([rz(0.0), rz(pip), rz(pip + dip)]))
+
+
+def test_full_flexion_stops_on_a_stall_not_on_a_snap():
+    """The run ends once 1 mm of pull no longer flexes PIP + DIP by 1 deg, not while a joint
+    snaps through (PIP falls while DIP jumps, the force spikes below the safety cap)."""
+    from finger_sim.protocols.common import full_flexion_stop
+    stop = full_flexion_stop(max_force=150.0)
+    x = np.arange(0.0, 20.0, 0.1)
+    pip = np.minimum(6.0 * x, 88.0)                      # flexes, then stalls from 14.67 mm
+    dip = np.where((x > 8.0) & (x < 8.5), 40.0, 30.0)    # a snap: DIP +10 deg ...
+    pip = np.where((x > 8.0) & (x < 8.5), pip - 8.0, pip)  # ... while PIP falls back
+    force = np.where((x > 8.0) & (x < 8.5), 60.0, 2.0 + x)
+    stopped_at = None
+    for xi, p, d, f in zip(x, pip, dip, force):
+        msg = stop(_fake_sim(f, xi, p, d))
+        if msg:
+            stopped_at = xi
+            break
+    assert "flexed PIP + DIP by" in msg
+    assert 88.0 / 6.0 + 0.8 < stopped_at <= 88.0 / 6.0 + 1.0 + 1e-9   # 1 mm into the plateau
+    # slack tendon: no stall however long the finger stays put
+    stop = full_flexion_stop(max_force=150.0)
+    assert not any(stop(_fake_sim(0.5, xi, 10.0, 5.0)) for xi in x)
+    # the safety cap still ends the run
+    assert "FDP force" in full_flexion_stop(max_force=40.0)(_fake_sim(41.0, 1.0, 10.0, 5.0))

@@ -107,12 +107,22 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
         joints[f"{name}_weld"] = {"type": "weld", "parent": prox, "child": dist,
                                   "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
     scene["joints"] = joints
-    c = finger.get("contact", {})
+    c = dict(finger.get("contact", {}))
     pairs = [("mp", "pp", "pip"), ("dp", "mp", "dip"), ("vp_pip", "pp", "vp_pip"), ("vp_dip", "mp", "vp_dip")]
+    # per pair: contact.pairs.<name> overrides the shared values; enabled: false drops it
+    per_pair = c.pop("pairs", None) or {}
+    bad = sorted(set(per_pair) - {n for _, _, n in pairs})
+    if bad or not all(isinstance(v, dict) for v in per_pair.values()):
+        raise SpecError([f"{source}: contact.pairs: found {sorted(per_pair)}; expected mappings under "
+                         f"{[n for _, _, n in pairs]}"])
     # a welded joint's bones are one rigid body: their contact would only be an internal
     # force (and, posed rigidly past the flexion recess, a spurious penetration), so it goes
     welded = set(finger.get("welds") or {})
-    scene["contacts"] = [{"name": n, "bodies": [a, b], **c} for a, b, n in pairs if n not in welded]
+    scene["contacts"] = []
+    for a, b, n in pairs:
+        own = {**c, **per_pair.get(n, {})}
+        if n not in welded and own.pop("enabled", True):
+            scene["contacts"].append({"name": n, "bodies": [a, b], **own})
     elements = {}
     ligs = finger.get("ligaments", {})
     for j, (prox, dist, plate) in JOINT_BONES.items():
@@ -178,8 +188,8 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
             # rest lengths belong to the extended assembly, whatever pose the run starts in
             e["rest_length"] = _path_length(at, e["points"])
     _rest_pose_lengths(scene, finger, assembly, lm, source)
-    scene.pop("_explicit_rest")
     _pose(scene, finger, assembly, lm, source)
+    scene.pop("_explicit_rest")
     return scene
 
 
@@ -335,7 +345,9 @@ def _rest_pose_lengths(scene, finger, assembly, lm, source):
 
 def _pose(scene, finger, assembly, lm, source):
     """Start flexed: `pose: {pip: deg, dip: deg}` (welds default to their angle). The bones
-    distal to a joint turn about its axis centre (a landmark), about -z: flexion positive."""
+    distal to a joint turn about its axis centre (a landmark), about -z: flexion positive.
+    The FDP's rest length (unless given) is its length in that pose: the tendon starts just
+    taut, and excursion counts from the start."""
     import numpy as np
     from ..quat import quat_from_mat, quat_mul
     pose = {j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()}
@@ -347,6 +359,10 @@ def _pose(scene, finger, assembly, lm, source):
         return
     bodies, joints = scene["bodies"], scene["joints"]
     T = _pose_transforms(scene, assembly, lm, pose, source)
+    fdp = scene["elements"].get("fdp")
+    if fdp is not None and "fdp" not in scene["_explicit_rest"]:
+        # the tendon starts just taut in the posed finger, not slack by the pose's excursion
+        fdp["rest_length"] = _posed_lengths(scene, T)["fdp"]
     for b, (R, t) in T.items():
         if not (np.allclose(R, np.eye(3)) and np.allclose(t, 0.0)):    # a seated plate may only translate
             body = bodies[b]

@@ -77,19 +77,41 @@ def flexion_settings(params: dict, opts: dict) -> tuple[dict, float]:
     return p, t_end
 
 
-def full_flexion_stop(max_force, max_depth=0.2):
-    """Stop once the FDP force passes max_force (N) or a contact sinks deeper than max_depth
-    (mm): the bones and ligaments have stopped the motion (PROTOCOLS.md: full flexion is
-    where contact and ligaments stop it); pulling on would only press the joints apart."""
+def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=1.0):
+    """Full flexion (PROTOCOLS.md: where the bones' contact and ligaments stop the motion):
+    stop once the last stall_mm (mm) of FDP excursion flexed PIP + DIP together by less
+    than stall_deg (deg) while the tendon was loaded, i.e. pulling on no longer flexes
+    the finger. A transient (a joint snapping through) does not end the run, as a single
+    force sample above a threshold would. Safety caps: the FDP force passes max_force (N)
+    or a contact sinks deeper than max_depth (mm)."""
+    from ..finger.measures import joint_angles
+    from ..quat import quat_to_mat
+    hist = []          # (excursion mm, PIP + DIP flexion deg) per sample while loaded
+
     def stop(sim):
         m = sim.m
         e = m.elem_names.index("fdp")
-        if sim.ev.elem_tension[e] > max_force:
-            return f"full flexion: FDP force {sim.ev.elem_tension[e]:.3g} N > {max_force:g} N"
+        T = sim.ev.elem_tension[e]
+        if T > max_force:
+            return f"full flexion: FDP force {T:.3g} N > {max_force:g} N"
         k = int(np.argmax(sim.ev.pair_depth)) if len(m.pair_names) else -1
         if k >= 0 and sim.ev.pair_depth[k] > max_depth:
             return (f"full flexion: contact {m.pair_names[k]} depth {sim.ev.pair_depth[k]:.3g} mm > "
                     f"{max_depth:g} mm")
+        if stall_mm is None or T <= 1.0:        # slack or barely loaded: not a stall
+            hist.clear()
+            return None
+        R = {b: quat_to_mat(sim.q[m.body_names.index(b)]) for b in ("pp", "mp", "dp")}
+        flex = joint_angles(R["pp"], R["mp"])[0] + joint_angles(R["mp"], R["dp"])[0]
+        hist.append((float(sim.ev.joint_pos[m.joint_names.index("fdp_slide")]), flex))
+        x_now = hist[-1][0]
+        old = [h for h in hist if h[0] <= x_now - stall_mm]
+        if old:
+            base = old[-1]
+            gain = max(f for x, f in hist if x >= base[0]) - base[1]
+            if gain < stall_deg:
+                return (f"full flexion: the last {x_now - base[0]:.2f} mm of excursion flexed PIP + DIP "
+                        f"by {gain:.2f} deg (< {stall_deg:g}) at FDP force {T:.3g} N")
         return None
     return stop
 
