@@ -28,4 +28,4 @@ landmarks:
   orl_radial: [28.0948, -1.7528, 4.7016]
   orl_ulnar: [28.0948, -1.7525, -4.7018]
   head_tip: [43.0, -0.3, 2.45]
-measures: {pip_head_thickness: 7.7788, pip_joint_thickness_external: 15.8, volume_mm3: 2874.1948, length_x: 44.7053, triangles: 10152}
+measures: {pip_head_thickness: 7.7788, pip_joint_thickness_external: 15.8, volume_mm3: 2847.0133, length_x: 44.7053, triangles: 10264}

@@ -186,9 +186,12 @@ flexion_recess:
   # plate_tilt_deg / plate_from_deg: the subcondylar fossa the palmar plate hangs in, in deep
   # flexion: the plate tilted that far palmar about its hinge, carried along with the
   # distal base from that flexion angle to range_deg; plate_x_min (mm from the axis, x):
-  # the fossa stops there, short of the A2 / A4 pulley and check-rein sites [CHOICE]
+  # the fossa stops there, short of the A2 / A4 pulley and check-rein sites [CHOICE].
+  # PIP tilt 15: the plate's free angle then rises evenly with flexion (CSG: at least 96 /
+  # 104 / 112 deg about its hinge at PIP 90 / 95 / 100; tilt 30 needs 108 / 128 / 130, a
+  # jump the sliding plate jams at, PIP 88 deg); the DIP fossa is bounded by x_min
   pip: {range_deg: 105.0, step_deg: 5.0, base_zone: 8.0,
-        plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -10.5}
+        plate_tilt_deg: 15.0, plate_from_deg: 40.0, plate_x_min: -10.5}
   dip: {range_deg: 85.0, step_deg: 5.0, base_zone: 6.0,
         plate_tilt_deg: 30.0, plate_from_deg: 40.0, plate_x_min: -5.0}
 

@@ -213,6 +213,7 @@ def _solid(path):
     return _SOLIDS[key]
 
 
+_SEATS: dict = {}      # seated plate transforms, per geometry and pose (see _pose_transforms)
 K_SEAT = 300          # half-degrees: a plate hangs up to ~150 deg back from its bone in deep flexion
 
 
@@ -280,7 +281,16 @@ def _pose_transforms(scene, assembly, lm, pose, source):
     # about its hinge until it just clears the head (it slides under the head in flexion)
     for j, plate in (("pip", "vp_pip"), ("dip", "vp_dip")):
         if plate in bodies and any(pose.get(k) for k in ("pip", "dip")):
-            T[plate] = _seat_plate(bodies, scene["joints"][f"{plate}_hinge"], plate, JOINT_BONES[j][0], T)
+            head, hinge = JOINT_BONES[j][0], scene["joints"][f"{plate}_hinge"]
+            # the seat depends on geometry and pose only: every model built in a process
+            # (overlays, sweeps, the range-mode rest lengths) reuses it
+            key = (str(bodies[plate]["mesh"]["file"]), str(bodies[head]["mesh"]["file"]),
+                   tuple(bodies[plate]["position"]), tuple(bodies[head]["position"]),
+                   tuple(hinge["anchor"]), tuple(hinge["axis"]), hinge["parent"],
+                   *(a.tobytes() for b in (plate, head, hinge["parent"]) for a in T[b]))
+            if key not in _SEATS:
+                _SEATS[key] = _seat_plate(bodies, hinge, plate, head, T)
+            T[plate] = _SEATS[key]
     return T
 
 
