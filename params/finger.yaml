@@ -39,10 +39,17 @@ ligaments:
     check_rein:  {ulnar: {k: 40, eps_star: 0.156}, radial: {k: 40, eps_star: 0.115}}
 orl: {ulnar: {k: 1500, eps_star: 0.0726}, radial: {k: 1500, eps_star: 0.0578}}
 fdp: {k: 5000, eps_star: 0.01}
-# rest lengths (not set: mode extended, zero strain at the assembled extended pose). Options:
-# {mode: rest_pose, pip: 30, dip: 15}: strain eps*/4 there with the table's eps*;
-# {mode: range, range: {pip: 100, dip: 80}}: the mechanostat on the rigidly posed bones (eps*
-# and l0 from l_rest and l_max; the unloaded finger then rests at PIP 28.5, DIP 12.9 deg)
+# Rest lengths and eps*: the mechanostat of MODEL.md sec. 3 on the rigidly posed bones (mode
+# range): l_rest at PIP 30 / DIP 15 deg, l_max over a flexion to PIP 100 / DIP 80 deg, then
+# eps* = 4 (l_max - l_rest) / (5 l_rest - l_max) and l0 = 4 l_rest / (eps* + 4) per ligament
+# (one that is longest at rest keeps the table's eps* above). The table's eps* belong to the
+# reference geometry; these belong to ours. Other modes: extended (zero strain at the
+# assembled extended pose, the table's eps*); {mode: rest_pose, pip: 30, dip: 15} (strain
+# eps*/4 there, the table's eps*). estimate-ligaments refines them by simulated flexions.
+rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
+# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 26.2, DIP
+# 13.5 deg, settled to 0.001 deg); the FDP starts just taut there.
+pose: {pip: 26.2, dip: 13.5}
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
 drive: {ramp: {rate: 10.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start

@@ -44,18 +44,34 @@ def test_ulnar_and_radial_are_mirror_sides_of_the_left_hand(model):
             assert z < 0, name
 
 
-def test_reference_stiffnesses_are_used(model):
-    k = dict(zip(model.elem_names, model.elem_k))
-    assert k["pip_pcl_dorsal_ulnar"] == 306 and k["dip_check_rein_radial"] == 40
-    assert k["orl_ulnar"] == 1500 and k["fdp"] == 5000
-    es = dict(zip(model.elem_names, model.elem_eps_star))
+EXTENDED = ["rest_lengths.mode=extended", "pose.pip=0", "pose.dip=0"]
+
+
+@pytest.fixture(scope="module")
+def extended():
+    """The assembled extended pose with zero-strain rest lengths and the table's eps*."""
+    return compile_scene(validate_scene(load_finger(FINGER, sets=EXTENDED), str(FINGER)))
+
+
+def test_reference_stiffnesses_are_used(model, extended):
+    for m in (model, extended):
+        k = dict(zip(m.elem_names, m.elem_k))
+        assert k["pip_pcl_dorsal_ulnar"] == 306 and k["dip_check_rein_radial"] == 40
+        assert k["orl_ulnar"] == 1500 and k["fdp"] == 5000
+    es = dict(zip(extended.elem_names, extended.elem_eps_star))
     assert es["pip_pcl_central_radial"] == pytest.approx(0.0324)
+    # the default's eps* are its own geometry's (mechanostat), not the reference table's
+    es = dict(zip(model.elem_names, model.elem_eps_star))
+    assert es["pip_pcl_central_radial"] != pytest.approx(0.0324, rel=0.05)
 
 
-def test_bones_start_seated_without_overlap(model):
+def test_bones_start_seated_without_overlap(model, extended):
     from finger_sim.simulate import Simulation
-    sim = Simulation(model)
-    assert np.all(sim.ev.pair_depth == 0.0)
+    for m in (model, extended):       # the default starts at its rest pose, plates seated by CSG
+        sim = Simulation(m)
+        assert np.all(sim.ev.pair_depth < (1e-3 if m is model else 1e-12))
+        assert abs(sim.ev.elem_tension[m.elem_names.index("fdp")]) < 1e-9    # just taut
+    sim = Simulation(extended)
     assert np.all(np.abs(sim.ev.elem_tension) < 1e-12)   # rest lengths = the assembled lengths
 
 

@@ -161,7 +161,7 @@ def test_full_flexion_stops_on_a_stall_not_on_a_snap():
     """The run ends once 1 mm of pull no longer flexes PIP + DIP by 1 deg, not while a joint
     snaps through (PIP falls while DIP jumps, the force spikes below the safety cap)."""
     from finger_sim.protocols.common import full_flexion_stop
-    stop = full_flexion_stop(max_force=150.0)
+    stop = full_flexion_stop(max_force=150.0, stall_mm=1.0, stall_deg=1.0)
     x = np.arange(0.0, 20.0, 0.1)
     pip = np.minimum(6.0 * x, 88.0)                      # flexes, then stalls from 14.67 mm
     dip = np.where((x > 8.0) & (x < 8.5), 40.0, 30.0)    # a snap: DIP +10 deg ...

@@ -354,17 +354,19 @@ def _rest_pose_lengths(scene, finger, assembly, lm, source):
 
 
 def _pose(scene, finger, assembly, lm, source):
-    """Start flexed: `pose: {pip: deg, dip: deg}` (welds default to their angle). The bones
+    """Start flexed: `pose: {pip: deg, dip: deg}` (a welded joint at its weld's angle). The bones
     distal to a joint turn about its axis centre (a landmark), about -z: flexion positive.
     The FDP's rest length (unless given) is its length in that pose: the tendon starts just
     taut, and excursion counts from the start."""
     import numpy as np
     from ..quat import quat_from_mat, quat_mul
-    pose = {j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()}
+    pose = {}
     for j, a in (finger.get("pose") or {}).items():
         if j not in JOINT_BONES or not isinstance(a, (int, float)):
             raise SpecError([f"{source}: pose.{j}: expected pip or dip with an angle in degrees"])
         pose[j] = float(a)
+    # a welded joint is held at its weld's angle, whatever the starting pose says
+    pose.update({j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()})
     if not any(pose.values()):
         return
     bodies, joints = scene["bodies"], scene["joints"]

@@ -77,7 +77,7 @@ def flexion_settings(params: dict, opts: dict) -> tuple[dict, float]:
     return p, t_end
 
 
-def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=1.0):
+def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0):
     """Full flexion (PROTOCOLS.md: where the bones' contact and ligaments stop the motion):
     stop once the last stall_mm (mm) of FDP excursion flexed PIP + DIP together by less
     than stall_deg (deg) while the tendon was loaded, i.e. pulling on no longer flexes
@@ -112,6 +112,28 @@ def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=1.0):
             if gain < stall_deg:
                 return (f"full flexion: the last {x_now - base[0]:.2f} mm of excursion flexed PIP + DIP "
                         f"by {gain:.2f} deg (< {stall_deg:g}) at FDP force {T:.3g} N")
+        return None
+    return stop
+
+
+def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
+    """Stop once PIP and DIP each stay within a tol_deg band over the last window_s (after
+    `after` s). A band, not the end-to-end change: a swing's turning point must not pass."""
+    from ..finger.measures import joint_angles
+    from ..quat import quat_to_mat
+    hist = []
+
+    def stop(sim):
+        m = sim.m
+        b = {n: m.body_names.index(n) for n in ("pp", "mp", "dp")}
+        R = {n: quat_to_mat(sim.q[i]) for n, i in b.items()}
+        hist.append((sim.t, joint_angles(R["pp"], R["mp"])[0], joint_angles(R["mp"], R["dp"])[0]))
+        while len(hist) > 1 and hist[1][0] <= sim.t - window_s:
+            hist.pop(0)     # keep one sample older than the window
+        if sim.t >= after and hist[0][0] <= sim.t - window_s:
+            recent = np.array([h[1:] for h in hist[1:]])
+            if np.all(recent.max(axis=0) - recent.min(axis=0) < tol_deg):
+                return f"settled: PIP and DIP within {tol_deg} deg over {window_s} s"
         return None
     return stop
 

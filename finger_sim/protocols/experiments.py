@@ -6,31 +6,10 @@ import copy
 
 import numpy as np
 
-from ..quat import quat_to_mat
-from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_rows, write_summary
+from .common import (Context, flexion_settings, full_flexion_stop, interp_at, settled_stop, simulate, write_rows,
+                     write_summary)
 from .figures import line_plot
 from .flexion import run_flexion
-
-
-def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
-    """Stop once PIP and DIP each stay within a tol_deg band over the last window_s (after
-    `after` s). A band, not the end-to-end change: a swing's turning point must not pass."""
-    from ..finger.measures import joint_angles
-    hist = []
-
-    def stop(sim):
-        m = sim.m
-        b = {n: m.body_names.index(n) for n in ("pp", "mp", "dp")}
-        R = {n: quat_to_mat(sim.q[i]) for n, i in b.items()}
-        hist.append((sim.t, joint_angles(R["pp"], R["mp"])[0], joint_angles(R["mp"], R["dp"])[0]))
-        while len(hist) > 1 and hist[1][0] <= sim.t - window_s:
-            hist.pop(0)     # keep one sample older than the window
-        if sim.t >= after and hist[0][0] <= sim.t - window_s:
-            recent = np.array([h[1:] for h in hist[1:]])
-            if np.all(recent.max(axis=0) - recent.min(axis=0) < tol_deg):
-                return f"settled: PIP and DIP within {tol_deg} deg over {window_s} s"
-        return None
-    return stop
 
 
 # Force control leaves the slow flexion mode of the (mass-scaled) finger underdamped: it

@@ -15,7 +15,7 @@ import numpy as np
 from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_summary
 from .figures import finger_views, line_plot
 
-DEFAULTS = {"max_force": 150.0, "max_depth": 0.2, "stall_mm": 1.0, "stall_deg": 1.0}
+DEFAULTS = {"max_force": 150.0, "max_depth": 0.2, "stall_mm": 1.0, "stall_deg": 2.0}
 
 
 def run_flexion(ctx: Context, out=None, params=None, name="flexion"):

@@ -1,7 +1,8 @@
 """P12 rest: no tendon load; the finger settles under its ligaments and plate forces.
 
-Settings (`protocols.rest`): t_end (s, default 0.3). Prints and writes the resting PIP and
-DIP angles (summary.json: pip_rest_deg, dip_rest_deg) and the settling curve.
+Settings (`protocols.rest`): t_end (s, default 2.0), the longest it runs; it stops once PIP
+and DIP each stay within 0.01 deg over 0.1 s (`settled_stop`). Prints and writes the resting
+PIP and DIP angles (summary.json: pip_rest_deg, dip_rest_deg) and the settling curve.
 """
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import copy
 
 import numpy as np
 
-from .common import Context, simulate, write_summary
+from .common import Context, settled_stop, simulate, write_summary
 from .figures import line_plot
 
 
@@ -22,9 +23,10 @@ def rest_params(params: dict) -> dict:
 def run_rest(ctx: Context, out=None, params=None, t_end=None):
     out = out or ctx.out
     opts = ctx.protocol_options("rest")
-    t_end = t_end or ctx.t_end or float(opts.get("t_end", 0.3))
+    t_end = t_end or ctx.t_end or float(opts.get("t_end", 2.0))
     return simulate(ctx, rest_params(params if params is not None else ctx.params), out, t_end,
-                    info={"protocol": "rest"}, name="rest")
+                    stop=settled_stop(tol_deg=float(opts.get("tol_deg", 0.01))), info={"protocol": "rest"},
+                    name="rest")
 
 
 def protocol(ctx: Context) -> int:
