@@ -52,8 +52,14 @@ def test_flexion_writes_every_column_figure_and_summary(flexion_runs):
     assert data["excursion_mm"][-1] == pytest.approx(2.0, abs=1e-3)
     for f in ("angles_vs_excursion.png", "dip_vs_pip.png", "fdp_force_vs_angles.png", "finger_poses.png"):
         assert (d / f).stat().st_size > 1000
+    # posed rigidly about the axes at the start: each joint's axis centre, carried by both of
+    # its bones, is one point; under the pull the joints roll and slide but stay on their heads
+    for j in ("pip", "dip"):
+        off = data[f"{j}_axis_offset_mm"]
+        assert off[0] < 1e-9 and np.max(off) < 0.5, j
     s = json.loads((d / "summary.json").read_text())
     assert s["max_penetration_mm"] < 0.1                       # seated, no dislocation
+    assert s["pip_axis_offset_max_mm"] == pytest.approx(np.max(data["pip_axis_offset_mm"]))
     assert s["pip_abduction_range_deg"] < 3.0 and s["pip_rotation_range_deg"] < 3.0
     assert s["dip_flexion_max_deg"] > 3.0                      # the pull flexes the finger
     info = json.loads((d / "run.json").read_text())

@@ -193,6 +193,21 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     return scene
 
 
+def joint_axes(finger: dict, source: str, base_dir: Path) -> dict:
+    """{joint: (proximal bone, point, distal bone, point)}: the joint's axis centre in both
+    bones' mesh frames (they coincide at the assembly). Their distance in a run is how far
+    the joint has slid off its axis (finger/measures.py)."""
+    mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
+    assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
+    lm = Landmarks(mesh_dir, assembly)
+    out = {}
+    for j, (prox, dist) in (("pip", ("pp", "mp")), ("dip", ("mp", "dp"))):
+        c = lm.get(prox, f"{j}_axis_center", f"{source}: {j}")
+        w = _world(assembly, prox, c)
+        out[j] = (prox, list(c), dist, [a - b for a, b in zip(w, assembly["bodies"][dist]["position"])])
+    return out
+
+
 def _rot_z(deg):
     import math
     a = math.radians(deg)

@@ -9,6 +9,9 @@ bone's long axis. 0 deg = long axes parallel (the assembled extended pose).
 FDP excursions (MODEL.md section 4): total = the slider's translation; over the DIP =
 change of l(1-2) + l(3-4), over the PIP = change of l(7-8) + l(9-10), 1-based control
 points, both from the first sample.
+Seating: <joint>_axis_offset_mm, the distance between the joint's axis centre carried by the
+proximal bone and by the distal bone (they coincide at the assembly; a hinge keeps it 0, a
+rolling, sliding joint a few tenths, a subluxing one mm).
 """
 from __future__ import annotations
 
@@ -40,6 +43,12 @@ class FingerMeasures:
         self.pair_vp = model.pair_names.index("vp_pip") if "vp_pip" in model.pair_names else -1
         self._ref = None
         self._gap = None
+        # (proximal index, point rel. COM, distal index, point rel. COM) per joint
+        self.axes = {}
+        for j, (pb, pp, db, dp) in ((model.meta or {}).get("joint_axes") or {}).items():
+            if pb in self.b and db in self.b:
+                i, k = self.b[pb], self.b[db]
+                self.axes[j] = (i, np.asarray(pp, float) - model.body_com[i], k, np.asarray(dp, float) - model.body_com[k])
 
     def _fdp_points(self, sim):
         m, e = self.m, self.fdp
@@ -87,6 +96,10 @@ class FingerMeasures:
         for j, (p, d) in {"pip": ("pp", "mp"), "dip": ("mp", "dp")}.items():
             f, a, r = joint_angles(rot[p], rot[d])
             out.update({f"{j}_flexion_deg": f, f"{j}_abduction_deg": a, f"{j}_rotation_deg": r})
+        for j, (i, pi, k, pk) in self.axes.items():
+            wi = sim.x[i] + quat_to_mat(sim.q[i]) @ pi
+            wk = sim.x[k] + quat_to_mat(sim.q[k]) @ pk
+            out[f"{j}_axis_offset_mm"] = float(np.linalg.norm(wk - wi))
         if self.hinge >= 0:
             # plate flexion relative to PP (plate frame parallel to PP's at the assembly)
             out["vp_pip_angle_deg"] = joint_angles(rot["pp"], rot["vp_pip"])[0]

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ..compile import compile_scene
-from ..finger.builder import build_scene, load_params
+from ..finger.builder import build_scene, joint_axes, load_params
 from ..finger.measures import FingerMeasures
 from ..io import read_csv, write_json_atomic
 from ..runner import run_to_dir
@@ -38,7 +38,7 @@ class Context:
 def compile_params(params: dict, source: str, base_dir: Path):
     scene = build_scene(params, source, base_dir)
     spec = validate_scene(scene, source, base_dir=base_dir)
-    return compile_scene(spec, meta={"source": source}), spec
+    return compile_scene(spec, meta={"source": source, "joint_axes": joint_axes(params, source, base_dir)}), spec
 
 
 def simulate(ctx: Context, params: dict, out: Path, t_end: float, stop=None, info=None, name="run"):

@@ -42,6 +42,9 @@ def summarize(data, info=None) -> dict:
          "max_penetration_mm": float(max(np.max(data[c]) for c in depth_cols)) if depth_cols else 0.0,
          "fdp_force_max_N": float(np.max(data["fdp_force_N"])),
          "reached_pip_90_deg": bool(np.max(pip) >= 90.0), "reached_dip_60_deg": bool(np.max(dip) >= 60.0)}
+    for j in ("pip", "dip"):
+        if f"{j}_axis_offset_mm" in data:
+            s[f"{j}_axis_offset_max_mm"] = float(np.max(data[f"{j}_axis_offset_mm"]))
     for a in (30.0, 60.0, 90.0):
         s[f"dip_at_pip_{a:.0f}_deg"] = interp_at(pip, dip, a)
         s[f"fdp_force_at_pip_{a:.0f}_N"] = interp_at(pip, data["fdp_force_N"], a)
