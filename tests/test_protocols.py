@@ -147,20 +147,39 @@ def test_force_hold_holds_the_commanded_tension_and_the_welded_angle(coarse, tmp
     assert set(s) == {"F1.5N_free", "F1.5N_dip30"} and s["F1.5N_free"]["settled"] is False
 
 
-def _fake_sim(tension, excursion, pip, dip):
-    """The pieces of a Simulation that full_flexion_stop reads: MP and DP turned about -z."""
+def _fake_sim(tension, excursion, pip, dip, slide_mm=0.0):
+    """The pieces of a Simulation that full_flexion_stop reads: MP and DP turned about -z
+    through the joint axes at x = 0 (PIP) and x = 20 mm (DIP); MP then moved slide_mm along y."""
     from types import SimpleNamespace
 
-    from finger_sim.quat import quat_from_mat
+    from finger_sim.quat import quat_from_mat, quat_to_mat
 
     def rz(deg):
         a = np.radians(-deg)
         return quat_from_mat(np.array([[np.cos(a), -np.sin(a), 0], [np.sin(a), np.cos(a), 0], [0, 0, 1.0]]))
+    com = np.array([[-20.0, 0, 0], [10.0, 0, 0], [30.0, 0, 0]])     # mesh frames coincide at the assembly
+    axes = {"pip": ("pp", [0.0, 0, 0], "mp", [0.0, 0, 0]), "dip": ("mp", [20.0, 0, 0], "dp", [20.0, 0, 0])}
     m = SimpleNamespace(elem_names=["fdp"], pair_names=["pip"], body_names=["pp", "mp", "dp"],
-                        joint_names=["fdp_slide"])
+                        joint_names=["fdp_slide"], body_com=com, meta={"joint_axes": axes})
     ev = SimpleNamespace(elem_tension=np.array([tension]), pair_depth=np.array([0.01]),
                          joint_pos=np.array([excursion]))
-    return SimpleNamespace(m=m, ev=ev, q=np.array([rz(0.0), rz(pip), rz(pip + dip)]))
+    q = np.array([rz(0.0), rz(pip), rz(pip + dip)])
+    x = np.zeros((3, 3))
+    x[0] = com[0]
+    x[1] = quat_to_mat(q[1]) @ com[1] + [0.0, slide_mm, 0.0]
+    dip_axis = quat_to_mat(q[1]) @ np.array([20.0, 0, 0]) + [0.0, slide_mm, 0.0]
+    x[2] = dip_axis + quat_to_mat(q[2]) @ (com[2] - [20.0, 0, 0])
+    return SimpleNamespace(m=m, ev=ev, q=q, x=x)
+
+
+def test_full_flexion_stops_when_a_joint_slides_off_its_axis():
+    """Turned about their axes the joints are seated, at any angle; MP moved 0.6 mm off the
+    PP head is a subluxed PIP (the DIP moves with MP and stays seated)."""
+    from finger_sim.protocols.common import full_flexion_stop
+    assert full_flexion_stop(150.0)(_fake_sim(20.0, 5.0, 80.0, 60.0)) is None
+    assert full_flexion_stop(150.0)(_fake_sim(20.0, 5.0, 80.0, 60.0, slide_mm=0.4)) is None
+    msg = full_flexion_stop(150.0)(_fake_sim(20.0, 5.0, 80.0, 60.0, slide_mm=0.6))
+    assert "PIP slid 0.60 mm off its axis" in msg
 
 
 def test_full_flexion_stops_on_a_stall_not_on_a_snap():

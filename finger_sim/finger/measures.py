@@ -30,6 +30,26 @@ def joint_angles(R_prox, R_dist):
     return angle_to_deg(-a), angle_to_deg(b), angle_to_deg(c)
 
 
+def joint_axis_points(model) -> dict:
+    """{joint: (proximal index, point rel. its COM, distal index, point rel. its COM)} of the
+    axis centres (builder.joint_axes, carried in model.meta)."""
+    out = {}
+    names = model.body_names
+    for j, (pb, pp, db, dp) in ((getattr(model, "meta", None) or {}).get("joint_axes") or {}).items():
+        if pb in names and db in names:
+            i, k = names.index(pb), names.index(db)
+            out[j] = (i, np.asarray(pp, float) - model.body_com[i], k, np.asarray(dp, float) - model.body_com[k])
+    return out
+
+
+def axis_offsets(axes: dict, x, q) -> dict:
+    """{joint: distance (mm) between its axis centre carried by the proximal and the distal bone}."""
+    out = {}
+    for j, (i, pi, k, pk) in axes.items():
+        out[j] = float(np.linalg.norm(x[k] + quat_to_mat(q[k]) @ pk - x[i] - quat_to_mat(q[i]) @ pi))
+    return out
+
+
 class FingerMeasures:
     """Extra time-series columns of the finger (a Recorder `extra` callback)."""
 
@@ -43,12 +63,7 @@ class FingerMeasures:
         self.pair_vp = model.pair_names.index("vp_pip") if "vp_pip" in model.pair_names else -1
         self._ref = None
         self._gap = None
-        # (proximal index, point rel. COM, distal index, point rel. COM) per joint
-        self.axes = {}
-        for j, (pb, pp, db, dp) in ((model.meta or {}).get("joint_axes") or {}).items():
-            if pb in self.b and db in self.b:
-                i, k = self.b[pb], self.b[db]
-                self.axes[j] = (i, np.asarray(pp, float) - model.body_com[i], k, np.asarray(dp, float) - model.body_com[k])
+        self.axes = joint_axis_points(model)
 
     def _fdp_points(self, sim):
         m, e = self.m, self.fdp
@@ -96,10 +111,8 @@ class FingerMeasures:
         for j, (p, d) in {"pip": ("pp", "mp"), "dip": ("mp", "dp")}.items():
             f, a, r = joint_angles(rot[p], rot[d])
             out.update({f"{j}_flexion_deg": f, f"{j}_abduction_deg": a, f"{j}_rotation_deg": r})
-        for j, (i, pi, k, pk) in self.axes.items():
-            wi = sim.x[i] + quat_to_mat(sim.q[i]) @ pi
-            wk = sim.x[k] + quat_to_mat(sim.q[k]) @ pk
-            out[f"{j}_axis_offset_mm"] = float(np.linalg.norm(wk - wi))
+        for j, off in axis_offsets(self.axes, sim.x, sim.q).items():
+            out[f"{j}_axis_offset_mm"] = off
         if self.hinge >= 0:
             # plate flexion relative to PP (plate frame parallel to PP's at the assembly)
             out["vp_pip_angle_deg"] = joint_angles(rot["pp"], rot["vp_pip"])[0]

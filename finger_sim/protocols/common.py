@@ -77,19 +77,29 @@ def flexion_settings(params: dict, opts: dict) -> tuple[dict, float]:
     return p, t_end
 
 
-def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0):
+def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0, max_offset=0.5):
     """Full flexion (PROTOCOLS.md: where the bones' contact and ligaments stop the motion):
     stop once the last stall_mm (mm) of FDP excursion flexed PIP + DIP together by less
     than stall_deg (deg) while the tendon was loaded, i.e. pulling on no longer flexes
     the finger. A transient (a joint snapping through) does not end the run, as a single
-    force sample above a threshold would. Safety caps: the FDP force passes max_force (N)
-    or a contact sinks deeper than max_depth (mm)."""
-    from ..finger.measures import joint_angles
+    force sample above a threshold would. It also ends when a joint comes off its seat:
+    its axis centre, carried by the two bones, more than max_offset (mm) apart (pulling on
+    then subluxes the joint rather than flexing it). Safety caps: the FDP force passes
+    max_force (N) or a contact sinks deeper than max_depth (mm)."""
+    from ..finger.measures import axis_offsets, joint_angles, joint_axis_points
     from ..quat import quat_to_mat
     hist = []          # (excursion mm, PIP + DIP flexion deg) per sample while loaded
+    axes = {}
 
     def stop(sim):
         m = sim.m
+        if max_offset is not None:
+            if not axes:
+                axes.update(joint_axis_points(m))
+            for j, off in axis_offsets(axes, sim.x, sim.q).items():
+                if off > max_offset:
+                    return (f"full flexion: the {j.upper()} slid {off:.2f} mm off its axis (> {max_offset:g} mm) "
+                            f"at FDP force {sim.ev.elem_tension[m.elem_names.index('fdp')]:.3g} N")
         e = m.elem_names.index("fdp")
         T = sim.ev.elem_tension[e]
         if T > max_force:

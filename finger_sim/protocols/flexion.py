@@ -5,8 +5,8 @@ force/depth, plus excursion_mm, excursion_pip_mm, excursion_dip_mm, fdp_force_N,
 flexion/abduction/rotation, vp_pip_angle_deg, vp_pip_gap_mm), figures and summary.json.
 Settings (params `protocols.flexion`, or --set protocols.flexion.rate=5): rate (mm/s),
 end (mm); full flexion (`full_flexion_stop`): the run stops when the last stall_mm of
-excursion flexed PIP + DIP by less than stall_deg, or (safety caps) the FDP force passes
-max_force (N) or a contact's depth max_depth (mm).
+excursion flexed PIP + DIP by less than stall_deg, or a joint slid max_offset (mm) off its
+axis, or (safety caps) the FDP force passes max_force (N) or a contact's depth max_depth (mm).
 """
 from __future__ import annotations
 
@@ -15,7 +15,7 @@ import numpy as np
 from .common import Context, flexion_settings, full_flexion_stop, interp_at, simulate, write_summary
 from .figures import finger_views, line_plot
 
-DEFAULTS = {"max_force": 150.0, "max_depth": 0.2, "stall_mm": 1.0, "stall_deg": 2.0}
+DEFAULTS = {"max_force": 150.0, "max_depth": 0.2, "stall_mm": 1.0, "stall_deg": 2.0, "max_offset": 0.5}
 
 
 def run_flexion(ctx: Context, out=None, params=None, name="flexion"):
@@ -23,8 +23,9 @@ def run_flexion(ctx: Context, out=None, params=None, name="flexion"):
     out = out or ctx.out
     opts = {**DEFAULTS, **ctx.protocol_options("flexion")}
     p, t_end = flexion_settings(params if params is not None else ctx.params, opts)
-    code, data, info, model = simulate(ctx, p, out, ctx.t_end or t_end, stop=full_flexion_stop(opts["max_force"], opts["max_depth"], opts["stall_mm"], opts["stall_deg"]),
-                                       info={"protocol": name}, name=name)
+    stop = full_flexion_stop(opts["max_force"], opts["max_depth"], opts["stall_mm"], opts["stall_deg"],
+                             opts["max_offset"])
+    code, data, info, model = simulate(ctx, p, out, ctx.t_end or t_end, stop=stop, info={"protocol": name}, name=name)
     return code, data, info, model
 
 
