@@ -4,8 +4,9 @@ Assumption: every ligament's strain is eps*/4 at the joint's resting angle and 5
 at its longest over the range of motion. From the lengths l_rest and l_max of a flexion
 run:
     eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
-Iteration 0 runs the flexion with every ligament a tension-only linear spring
-(k = K / l0, the law's slope beyond its toe); each further iteration runs it with the
+Iteration 0 runs the flexion from the assembled extended pose with every ligament a
+tension-only linear spring unstrained there (k = K / l0, the law's slope beyond its toe);
+each further iteration runs it (from the model's starting pose) with the
 Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
 every ligament or max_iter is reached. K stays as given.
 Resting angles (documented choice): PIP 30 deg (MODEL.md section 7); DIP 15 deg (the
@@ -108,6 +109,8 @@ def protocol(ctx: Context) -> int:
     for _, key, _ in names:
         _entry(params, key)["type"] = "spring"
         _entry(params, key).pop("rest_length", None)    # iteration 0: lengths at the assembled pose
+    # ... so iteration 0 starts there, unstrained, and flexes through the resting angles
+    params["pose"] = {"pip": 0.0, "dip": 0.0}
     history, prev, code, warn = [], None, 0, []
     converged = False
     for it in range(max_iter + 1):

@@ -37,12 +37,12 @@ def force_params(params, table, hold=None, drag=FORCE_DRAG):
 # --- P6 force-hold
 def force_hold(ctx: Context) -> int:
     """Constant FDP force F (ramped in over 0.1 s), all joints free, or one joint welded at
-    an angle: the equilibrium PIP and DIP angles. Options: forces (N), holds, t_end (s),
-    drag (1/s, FORCE_DRAG)."""
+    an angle: the equilibrium PIP and DIP angles. Options: forces (N), holds, t_end (s,
+    default 2; each variant stops once settled), drag (1/s, FORCE_DRAG)."""
     opts = ctx.protocol_options("force-hold")
     forces = [float(f) for f in opts.get("forces", [2.0, 13.2])]
     holds = opts.get("holds", [None, {"joint": "dip", "angle": 90.0}, {"joint": "pip", "angle": 90.0}])
-    t_end = ctx.t_end or float(opts.get("t_end", 1.0))
+    t_end = ctx.t_end or float(opts.get("t_end", 2.0))
     rows, code = [], 0
     for F in forces:
         for hold in holds:
@@ -98,7 +98,8 @@ def pcl_dorsal_cut(ctx: Context) -> int:
     # without its dorsal PCL the joint is barely held: undamped, the pull throws MP and plate
     # about and the plate jams on the head at PIP 28 deg (46 N); with drag the PIP flexes to 78
     with_drag(p2, drag)
-    c2, d2, _, _ = simulate(ctx, p2, ctx.out / "flexion", ctx.t_end or t2, stop=full_flexion_stop(40.0),
+    # the cut joint is barely held: it slides off its axis (reported, not a stop) as it flexes
+    c2, d2, _, _ = simulate(ctx, p2, ctx.out / "flexion", ctx.t_end or t2, stop=full_flexion_stop(40.0, max_offset=None),
                             info={"protocol": "pcl-dorsal-cut", "run": "flexion"}, name="flexion")
     code = code or c2
     if len(d2["t_s"]):
@@ -110,9 +111,13 @@ def pcl_dorsal_cut(ctx: Context) -> int:
         for side in ("ulnar", "radial"):
             # the first local maximum of the length (it lengthens, then shortens past it);
             # a global maximum would pick the loaded end of the range instead
-            L = d2[f"pip_pcl_central_{side}_length_mm"][:k0 + 1]
+            # on the loaded part only: the settling before the tendon takes up is no turning point
+            k1 = int(np.argmax(f > 0.5)) if np.any(f > 0.5) else 0
+            L = d2[f"pip_pcl_central_{side}_length_mm"][k1:k0 + 1]
             peaks, _ = find_peaks(L, prominence=0.01)
-            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[peaks[0]]) if len(peaks) else None
+            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[k1 + peaks[0]]) if len(peaks) else None
+        if "pip_axis_offset_mm" in d2:
+            s["pip_axis_offset_max_mm"] = float(np.max(d2["pip_axis_offset_mm"]))
         line_plot(ctx.out / "cut_force_vs_pip.png", [pip], [f], ["FDP force"], "PIP flexion (deg)", "FDP force (N)",
                   "Dorsal PCL cut: displacement control")
         line_plot(ctx.out / "cut_pcl_central_lengths.png", [pip, pip],
