@@ -74,6 +74,10 @@ def figures(out, data, model):
             k = int(np.argmin(np.abs(pip - a)))
             rows.append(k)
             titles.append(f"PIP {pip[k]:.0f} deg, DIP {dip[k]:.0f} deg")
+    k = int(np.argmax(pip))
+    if np.max(pip) < 88.0 and k not in rows:     # 90 not reached: show the fullest flexion
+        rows.append(k)
+        titles.append(f"PIP {pip[k]:.0f} deg (max), DIP {dip[k]:.0f} deg")
     if rows:
         files.append(finger_views(out / "finger_poses.png", model, data, rows, titles))
     return files
