@@ -63,14 +63,19 @@ def is_finger_params(data) -> bool:
     return isinstance(data, dict) and (data.get("kind") == "finger" or "ligaments" in data)
 
 
+def _mesh_set(finger: dict, base_dir: Path):
+    """(mesh folder, its assembly.yaml, its landmarks) of a finger parameter mapping."""
+    mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
+    assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
+    return mesh_dir, assembly, Landmarks(mesh_dir, assembly)
+
+
 def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
     """Scene dict (YAML units) from a finger parameter mapping."""
     unknown = sorted(set(finger) - FINGER_KEYS)
     if unknown:
         raise SpecError([f"{source}: {k}: unknown key; expected one of {sorted(FINGER_KEYS)}" for k in unknown])
-    mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
-    assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
-    lm = Landmarks(mesh_dir, assembly)
+    mesh_dir, assembly, lm = _mesh_set(finger, base_dir)
     dens = finger.get("density", {})
     # quasi-static mass scaling: inertia forces stay negligible at flexion rates, and heavier
     # bodies let the implicit steps grow (results must not change when the ramp is halved)
@@ -197,9 +202,7 @@ def joint_axes(finger: dict, source: str, base_dir: Path) -> dict:
     """{joint: (proximal bone, point, distal bone, point)}: the joint's axis centre in both
     bones' mesh frames (they coincide at the assembly). Their distance in a run is how far
     the joint has slid off its axis (finger/measures.py)."""
-    mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
-    assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
-    lm = Landmarks(mesh_dir, assembly)
+    _, assembly, lm = _mesh_set(finger, base_dir)
     out = {}
     for j, (prox, dist) in (("pip", ("pp", "mp")), ("dip", ("mp", "dp"))):
         c = lm.get(prox, f"{j}_axis_center", f"{source}: {j}")

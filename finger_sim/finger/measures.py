@@ -30,12 +30,18 @@ def joint_angles(R_prox, R_dist):
     return angle_to_deg(-a), angle_to_deg(b), angle_to_deg(c)
 
 
+def joint_flexions(model, q):
+    """(PIP, DIP) flexion in degrees from the body quaternions q."""
+    R = {b: quat_to_mat(q[model.body_names.index(b)]) for b in ("pp", "mp", "dp")}
+    return joint_angles(R["pp"], R["mp"])[0], joint_angles(R["mp"], R["dp"])[0]
+
+
 def joint_axis_points(model) -> dict:
     """{joint: (proximal index, point rel. its COM, distal index, point rel. its COM)} of the
     axis centres (builder.joint_axes, carried in model.meta)."""
     out = {}
     names = model.body_names
-    for j, (pb, pp, db, dp) in ((getattr(model, "meta", None) or {}).get("joint_axes") or {}).items():
+    for j, (pb, pp, db, dp) in (model.meta.get("joint_axes") or {}).items():
         if pb in names and db in names:
             i, k = names.index(pb), names.index(db)
             out[j] = (i, np.asarray(pp, float) - model.body_com[i], k, np.asarray(dp, float) - model.body_com[k])

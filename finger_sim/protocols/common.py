@@ -86,16 +86,16 @@ def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0, max
     its axis centre, carried by the two bones, more than max_offset (mm) apart (pulling on
     then subluxes the joint rather than flexing it). Safety caps: the FDP force passes
     max_force (N) or a contact sinks deeper than max_depth (mm)."""
-    from ..finger.measures import axis_offsets, joint_angles, joint_axis_points
-    from ..quat import quat_to_mat
+    from ..finger.measures import axis_offsets, joint_axis_points, joint_flexions
     hist = []          # (excursion mm, PIP + DIP flexion deg) per sample while loaded
-    axes = {}
+    axes = None
 
     def stop(sim):
+        nonlocal axes
         m = sim.m
         if max_offset is not None:
-            if not axes:
-                axes.update(joint_axis_points(m))
+            if axes is None:
+                axes = joint_axis_points(m)
             for j, off in axis_offsets(axes, sim.x, sim.q).items():
                 if off > max_offset:
                     return (f"full flexion: the {j.upper()} slid {off:.2f} mm off its axis (> {max_offset:g} mm) "
@@ -111,9 +111,7 @@ def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0, max
         if stall_mm is None or T <= 1.0:        # slack or barely loaded: not a stall
             hist.clear()
             return None
-        R = {b: quat_to_mat(sim.q[m.body_names.index(b)]) for b in ("pp", "mp", "dp")}
-        flex = joint_angles(R["pp"], R["mp"])[0] + joint_angles(R["mp"], R["dp"])[0]
-        hist.append((float(sim.ev.joint_pos[m.joint_names.index("fdp_slide")]), flex))
+        hist.append((float(sim.ev.joint_pos[m.joint_names.index("fdp_slide")]), sum(joint_flexions(m, sim.q))))
         x_now = hist[-1][0]
         old = [h for h in hist if h[0] <= x_now - stall_mm]
         if old:
@@ -129,15 +127,11 @@ def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0, max
 def settled_stop(window_s=0.1, tol_deg=0.05, after=0.15):
     """Stop once PIP and DIP each stay within a tol_deg band over the last window_s (after
     `after` s). A band, not the end-to-end change: a swing's turning point must not pass."""
-    from ..finger.measures import joint_angles
-    from ..quat import quat_to_mat
+    from ..finger.measures import joint_flexions
     hist = []
 
     def stop(sim):
-        m = sim.m
-        b = {n: m.body_names.index(n) for n in ("pp", "mp", "dp")}
-        R = {n: quat_to_mat(sim.q[i]) for n, i in b.items()}
-        hist.append((sim.t, joint_angles(R["pp"], R["mp"])[0], joint_angles(R["mp"], R["dp"])[0]))
+        hist.append((sim.t, *joint_flexions(sim.m, sim.q)))
         while len(hist) > 1 and hist[1][0] <= sim.t - window_s:
             hist.pop(0)     # keep one sample older than the window
         if sim.t >= after and hist[0][0] <= sim.t - window_s:

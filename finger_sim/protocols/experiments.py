@@ -96,9 +96,9 @@ def pcl_dorsal_cut(ctx: Context) -> int:
     opts_f = ctx.protocol_options("flexion")
     p2, t2 = flexion_settings(p, opts_f)
     # without its dorsal PCL the joint is barely held: undamped, the pull throws MP and plate
-    # about and the plate jams on the head at PIP 28 deg (46 N); with drag the PIP flexes to 78
+    # about and the plate jams on the head at PIP 28 deg (46 N); with drag the PIP flexes to 78.
+    # It also slides off its axis as it flexes: reported, not a stop
     with_drag(p2, drag)
-    # the cut joint is barely held: it slides off its axis (reported, not a stop) as it flexes
     c2, d2, _, _ = simulate(ctx, p2, ctx.out / "flexion", ctx.t_end or t2, stop=full_flexion_stop(40.0, max_offset=None),
                             info={"protocol": "pcl-dorsal-cut", "run": "flexion"}, name="flexion")
     code = code or c2
