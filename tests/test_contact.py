@@ -135,7 +135,7 @@ def test_concave_socket_volume_matches_boolean():
     assert x == pytest.approx(expected, rel=0.05)
 
 
-def test_leaf_cache_gives_the_plain_descent_result_and_skips_the_descent():
+def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
     """Along a path of small relative motions (a ball sliding and turning in a socket) the
     cached evaluation equals the plain one exactly while B moved less than the margin, and
     rebuilds past it; the reused calls visit no tree nodes beyond the recorded leaves."""
@@ -158,12 +158,13 @@ def test_leaf_cache_gives_the_plain_descent_result_and_skips_the_descent():
         n1, s1 = overlap_pieces(A, B, R, t, 32, cached, d1, 0, leaves, meta)
         assert (n1, s1) == (n0, s0) and n0 >= 1
         np.testing.assert_array_equal(cached[:n1], plain[:n0])
-        # the same crossing triangle pairs; a few more leaf pairs may be tested (a child's box
-        # can stick out of its parent's, which the plain descent pruned: no crossings there)
-        assert d1[2] == d0[2] and d1[1] >= d0[1]
+        # the same crossing triangle pairs
+        assert d1[2] == d0[2]
         if np.array_equal(before[1], meta[11:14]) and before[0] >= 0:
             reused += 1
-            assert d1[0] <= meta[0] < d0[0]                # only recorded leaves visited
+            # no tree descended: only the recorded candidate triangle pairs are box-tested
+            assert d1[0] == 0 and d1[7] == meta[0] > 0
         else:
             rebuilt += 1
+            assert d1[1] >= d0[1]     # the plain descent's leaf pairs and those near them
     assert reused >= 20 and rebuilt >= 4

@@ -313,7 +313,10 @@ def _flood_inside(state, vv_adr, vv_idx, limit, seeds, nseed, queue):
 @njit(cache=True)
 def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
             gu, gv, du, dv, n, hit_cnt, hit_z, hit_s, hit_m):
-    """Add this triangle's crossings to the columns whose centres it covers (top-left rule)."""
+    """Add this triangle's crossings to the columns whose centres it covers (top-left rule).
+    Each row tests only the cells of its span (the edge functions are linear along the row,
+    widened by one cell for rounding), not the whole bounding box: a large triangle over
+    a small patch grid costs its covered cells."""
     area = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
     if area == 0.0:
         return 0
@@ -335,7 +338,28 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
     tl2 = (v0 - v2 > 0.0) or (v0 == v2 and u0 < u2)
     for i in range(i0, i1 + 1):
         pu = gu + (i + 0.5) * du
-        for j in range(j0, j1 + 1):
+        # along the row, edge function k is a_k + b_k pv >= 0: a half-line of pv each
+        lo = -1e300
+        hi = 1e300
+        for k in range(3):
+            if k == 0:
+                b = u2 - u1
+                a = -b * v1 - (v2 - v1) * (pu - u1)
+            elif k == 1:
+                b = u0 - u2
+                a = -b * v2 - (v0 - v2) * (pu - u2)
+            else:
+                b = u1 - u0
+                a = -b * v0 - (v1 - v0) * (pu - u0)
+            if b > 0.0:
+                lo = max(lo, -a / b)
+            elif b < 0.0:
+                hi = min(hi, -a / b)
+        if lo > hi + 2.0 * dv:
+            continue
+        fl = max(float(j0), min(float(j1 + 1), math.floor((lo - gv) / dv - 0.5)))
+        fh = min(float(j1), max(float(j0 - 1), math.ceil((hi - gv) / dv - 0.5)))
+        for j in range(int(fl), int(fh) + 1):
             pv = gv + (j + 0.5) * dv
             w0 = (u2 - u1) * (pv - v1) - (v2 - v1) * (pu - u1)   # opposite vertex 0
             w1 = (u0 - u2) * (pv - v2) - (v0 - v2) * (pu - u2)   # opposite vertex 1
@@ -359,16 +383,22 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
-             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, leaves, nleaves_in, margin):
+             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin):
     """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
     mode CACHE_OFF: the plain descent. CACHE_BUILD: the descent with B's boxes grown by
-    `margin`, recording every leaf pair reached in `leaves` (DFS order; -1 if it overflows);
-    the exact box test still gates the triangle tests. CACHE_USE: no descent; the first
-    `nleaves_in` recorded leaf pairs (a superset while B moved < margin) are tested
-    exactly in the same order, so the result is the same as the plain descent's.
-    Returns (npair, nx, ncr, node pairs visited, leaf pairs, status, leaves recorded)."""
+    `margin`, recording in `tris` (DFS order; -1 if it overflows) every triangle pair
+    (slots in tri_order) of the leaf pairs reached whose boxes overlap with B's grown by
+    the margin; only the pairs the plain descent reaches are tested. CACHE_USE: no
+    descent; the first `ntris_in` recorded triangle pairs (a superset of the touching
+    ones while B moved < margin) are tested in the same order, so the result is the
+    same as the plain descent's.
+    One loop takes the next triangle pair, from the list or from the leaf pair being
+    walked, so the exact test exists once; everything is written out because a helper
+    taking arrays costs reference counting per call in this loop.
+    Returns (npair, nx, ncr, node pairs visited, leaf pairs, status, pairs recorded,
+    triangle pairs box-tested)."""
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
     nvA = vA.shape[0]
@@ -380,10 +410,13 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     npair = 0
     nx = 0
     ncr = 0
+    ntest = 0
     # B's boxes and triangles in A's frame, computed on first use (each is visited many
     # times; the stamps keep the per-call cost proportional to what the descent touches).
     # Triangle data is indexed by slot in tri_order, so a leaf's entries are contiguous.
-    nnB = ocB.shape[0]
+    use = mode == CACHE_USE
+    build = mode == CACHE_BUILD
+    nnB = ocB.shape[0] if not use else 1
     bc = np.empty((nnB, 3))
     bu = np.empty((nnB, 3, 3))
     bstamp = np.zeros(nnB, np.int8)
@@ -398,205 +431,231 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     tv = np.empty((6, 3))             # corners of the triangle pair under test
     stack[0, 0] = 0
     stack[0, 1] = 0
-    ns = 0 if mode == CACHE_USE else 1
+    ns = 0 if use else 1
     kc = 0
     nrec = 0
-    grow = margin if mode == CACHE_BUILD else 0.0
+    grow = margin if build else 0.0
+    in_leaf = False                   # walking the triangle pairs of leaf pair (ia, ib)
+    touching = True
+    ka = 0
+    kb = 0
+    ka_end = 0
+    kb_lo = 0
+    kb_end = 0
     while True:
-        if mode == CACHE_USE:
-            if kc >= nleaves_in:
+        # --- the next candidate triangle pair (ka, kb): slots in tri_order
+        if use:
+            if kc >= ntris_in:
                 break
-            ia = leaves[kc, 0]
-            ib = leaves[kc, 1]
+            ka = tris[kc, 0]
+            kb = tris[kc, 1]
             kc += 1
+        elif in_leaf:
+            kb += 1
+            if kb >= kb_end:
+                kb = kb_lo
+                ka += 1
+                if ka >= ka_end:
+                    in_leaf = False
+                    continue
         else:
             if ns == 0:
                 break
             ns -= 1
             ia = stack[ns, 0]
             ib = stack[ns, 1]
-        nvisit += 1
-        if bstamp[ib] == 0:
-            for i in range(3):
-                bc[ib, i] = R[i, 0] * ocB[ib, 0] + R[i, 1] * ocB[ib, 1] + R[i, 2] * ocB[ib, 2] + t[i]
-            for j in range(3):
+            nvisit += 1
+            if bstamp[ib] == 0:
                 for i in range(3):
-                    bu[ib, j, i] = R[i, 0] * oaB[ib, j, 0] + R[i, 1] * oaB[ib, j, 1] + R[i, 2] * oaB[ib, j, 2]
-            bstamp[ib] = 1
-        if _obb_disjoint(bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
-                         oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
-                         oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
-                         bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
-                         bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
-                         ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0] + grow, ohB[ib, 1] + grow,
-                         ohB[ib, 2] + grow):
-            continue
-        leafA = cA[ia] > 0
-        leafB = cB[ib] > 0
-        if leafA and leafB:
-            if mode == CACHE_BUILD:
-                if nrec >= 0 and nrec < leaves.shape[0]:
-                    leaves[nrec, 0] = ia
-                    leaves[nrec, 1] = ib
-                    nrec += 1
-                else:
-                    nrec = -1
-                if _obb_disjoint(bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
-                                 oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
-                                 oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
-                                 bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
-                                 bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
-                                 ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2]):
-                    continue    # near enough to record, not touching now
-            nleaf += 1
-            for kb in range(sB[ib], sB[ib] + cB[ib]):   # B leaf triangles into A's frame
-                tb = oB[kb]
-                if tstamp[kb] == 0:
-                    j0 = fB[tb, 0]
-                    j1 = fB[tb, 1]
-                    j2 = fB[tb, 2]
-                    for e in range(3):   # (written out: a helper taking arrays costs refcounts)
-                        k = fB[tb, e]
-                        if vb_stamp[k] == 0:
-                            x, y, z = vBb[k, 0], vBb[k, 1], vBb[k, 2]
-                            for i in range(3):
-                                vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
-                            vb_stamp[k] = 1
-                    (tbox[kb, 0], tbox[kb, 1], tbox[kb, 2],
-                     tbox[kb, 3], tbox[kb, 4], tbox[kb, 5]) = _tri_box(
-                        vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
-                        vb[j2, 0], vb[j2, 1], vb[j2, 2])
+                    bc[ib, i] = R[i, 0] * ocB[ib, 0] + R[i, 1] * ocB[ib, 1] + R[i, 2] * ocB[ib, 2] + t[i]
+                for j in range(3):
                     for i in range(3):
-                        tnrm[kb, i] = R[i, 0] * nBb[tb, 0] + R[i, 1] * nBb[tb, 1] + R[i, 2] * nBb[tb, 2]
-                    tstamp[kb] = 1
-            for ka in range(sA[ia], sA[ia] + cA[ia]):
-                ta = oA[ka]
-                i0 = fA[ta, 0]
-                i1 = fA[ta, 1]
-                i2 = fA[ta, 2]
-                if astamp[ka] == 0:
-                    (abox[ka, 0], abox[ka, 1], abox[ka, 2],
-                     abox[ka, 3], abox[ka, 4], abox[ka, 5]) = _tri_box(
-                        vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
-                        vA[i2, 0], vA[i2, 1], vA[i2, 2])
-                    astamp[ka] = 1
-                amn0, amn1, amn2 = abox[ka, 0], abox[ka, 1], abox[ka, 2]
-                amx0, amx1, amx2 = abox[ka, 3], abox[ka, 4], abox[ka, 5]
-                for kb in range(sB[ib], sB[ib] + cB[ib]):
-                    tb = oB[kb]
-                    if (amn0 > tbox[kb, 3] or tbox[kb, 0] > amx0 or amn1 > tbox[kb, 4] or
-                            tbox[kb, 1] > amx1 or amn2 > tbox[kb, 5] or tbox[kb, 2] > amx2):
-                        continue
-                    j0 = fB[tb, 0]
-                    j1 = fB[tb, 1]
-                    j2 = fB[tb, 2]
-                    ax0, ay0, az0 = vA[i0, 0], vA[i0, 1], vA[i0, 2]
-                    ax1, ay1, az1 = vA[i1, 0], vA[i1, 1], vA[i1, 2]
-                    ax2, ay2, az2 = vA[i2, 0], vA[i2, 1], vA[i2, 2]
-                    bx0, by0, bz0 = vb[j0, 0], vb[j0, 1], vb[j0, 2]
-                    bx1, by1, bz1 = vb[j1, 0], vb[j1, 1], vb[j1, 2]
-                    bx2, by2, bz2 = vb[j2, 0], vb[j2, 1], vb[j2, 2]
-                    nb0 = tnrm[kb, 0]
-                    nb1 = tnrm[kb, 1]
-                    nb2 = tnrm[kb, 2]
-                    # plane rejection (Moller 1997): a triangle wholly on one side of the
-                    # other's plane cannot cross it
-                    na0 = nA[ta, 0]
-                    na1 = nA[ta, 1]
-                    na2 = nA[ta, 2]
-                    da0 = (bx0 - ax0) * na0 + (by0 - ay0) * na1 + (bz0 - az0) * na2
-                    da1 = (bx1 - ax0) * na0 + (by1 - ay0) * na1 + (bz1 - az0) * na2
-                    da2 = (bx2 - ax0) * na0 + (by2 - ay0) * na1 + (bz2 - az0) * na2
-                    if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
-                        continue
-                    db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
-                    db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
-                    db2 = (ax2 - bx0) * nb0 + (ay2 - by0) * nb1 + (az2 - bz0) * nb2
-                    if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
-                        continue
-                    # edges of A's triangle through B's triangle, then B's through A's;
-                    # corners go through `tv` (scalars, no array views in this loop)
-                    tv[0, 0], tv[0, 1], tv[0, 2] = ax0, ay0, az0
-                    tv[1, 0], tv[1, 1], tv[1, 2] = ax1, ay1, az1
-                    tv[2, 0], tv[2, 1], tv[2, 2] = ax2, ay2, az2
-                    tv[3, 0], tv[3, 1], tv[3, 2] = bx0, by0, bz0
-                    tv[4, 0], tv[4, 1], tv[4, 2] = bx1, by1, bz1
-                    tv[5, 0], tv[5, 1], tv[5, 2] = bx2, by2, bz2
-                    crossed = False
-                    for e in range(6):
-                        if e < 3:
-                            cp = e
-                            cq = (e + 1) % 3
-                            co = 3
-                            mesh = 0
-                            pi = fA[ta, cp]
-                            qi = fA[ta, cq]
-                            nv = nvA
-                            m0, m1, m2 = nb0, nb1, nb2
-                            other = tb
-                        else:
-                            cp = e
-                            cq = 3 + (e - 2) % 3
-                            co = 0
-                            mesh = 1
-                            pi = fB[tb, cp - 3]
-                            qi = fB[tb, cq - 3]
-                            nv = nvB
-                            m0, m1, m2 = na0, na1, na2
-                            other = ta
-                        px, py, pz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
-                        qx, qy, qz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
-                        hit, s, x0, x1, x2 = _seg_tri(
-                            px, py, pz, qx, qy, qz, tv[co, 0], tv[co, 1], tv[co, 2],
-                            tv[co + 1, 0], tv[co + 1, 1], tv[co + 1, 2], tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2])
-                        if hit:
-                            crossed = True
-                            d = (qx - px) * m0 + (qy - py) * m1 + (qz - pz) * m2
-                            if ncr < cap:
-                                cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, nv, s, d > 0.0)
-                                cr_pair[ncr] = npair
-                                cr_other[ncr] = other
-                                ncr += 1
-                            if nx < cap:
-                                xpt[nx, 0] = x0
-                                xpt[nx, 1] = x1
-                                xpt[nx, 2] = x2
-                                xpt_pair[nx] = npair
-                                nx += 1
-                    if crossed:
-                        if npair < cap:
-                            pair_a[npair] = ta
-                            pair_b[npair] = tb
-                            npair += 1
-                        else:
-                            status = STATUS_OVERFLOW
+                        bu[ib, j, i] = R[i, 0] * oaB[ib, j, 0] + R[i, 1] * oaB[ib, j, 1] + R[i, 2] * oaB[ib, j, 2]
+                bstamp[ib] = 1
+            if _obb_disjoint(bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
+                             oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
+                             oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
+                             bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
+                             bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
+                             ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0] + grow, ohB[ib, 1] + grow,
+                             ohB[ib, 2] + grow):
+                continue
+            leafA = cA[ia] > 0
+            leafB = cB[ib] > 0
+            if leafA and leafB:
+                touching = True
+                if build:
+                    # near enough to record; tested only if the plain descent reaches it
+                    touching = not _obb_disjoint(
+                        bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
+                        oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
+                        oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
+                        bu[ib, 0, 0], bu[ib, 0, 1], bu[ib, 0, 2], bu[ib, 1, 0], bu[ib, 1, 1],
+                        bu[ib, 1, 2], bu[ib, 2, 0], bu[ib, 2, 1], bu[ib, 2, 2],
+                        ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2])
+                if touching:
+                    nleaf += 1
+                in_leaf = True
+                ka = sA[ia]
+                ka_end = sA[ia] + cA[ia]
+                kb_lo = sB[ib]
+                kb_end = sB[ib] + cB[ib]
+                kb = kb_lo - 1
+                continue
+            if ns + 2 > stack.shape[0]:
+                status = STATUS_OVERFLOW
+                continue
+            # split the node with the larger box (a leaf cannot be split)
+            ea = ohA[ia, 0]
+            eb = ohB[ib, 0]
+            if leafB or (not leafA and ea >= eb):
+                stack[ns, 0] = lA[ia]
+                stack[ns, 1] = ib
+                stack[ns + 1, 0] = rA[ia]
+                stack[ns + 1, 1] = ib
+            else:
+                stack[ns, 0] = ia
+                stack[ns, 1] = lB[ib]
+                stack[ns + 1, 0] = ia
+                stack[ns + 1, 1] = rB[ib]
+            ns += 2
             continue
-        if ns + 2 > stack.shape[0]:
-            status = STATUS_OVERFLOW
+        # --- boxes of the pair's triangles in A's frame, once per call
+        ta = oA[ka]
+        tb = oB[kb]
+        i0 = fA[ta, 0]
+        i1 = fA[ta, 1]
+        i2 = fA[ta, 2]
+        j0 = fB[tb, 0]
+        j1 = fB[tb, 1]
+        j2 = fB[tb, 2]
+        if astamp[ka] == 0:
+            (abox[ka, 0], abox[ka, 1], abox[ka, 2],
+             abox[ka, 3], abox[ka, 4], abox[ka, 5]) = _tri_box(
+                vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+                vA[i2, 0], vA[i2, 1], vA[i2, 2])
+            astamp[ka] = 1
+        if tstamp[kb] == 0:
+            for e in range(3):
+                k = fB[tb, e]
+                if vb_stamp[k] == 0:
+                    x, y, z = vBb[k, 0], vBb[k, 1], vBb[k, 2]
+                    for i in range(3):
+                        vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
+                    vb_stamp[k] = 1
+            (tbox[kb, 0], tbox[kb, 1], tbox[kb, 2],
+             tbox[kb, 3], tbox[kb, 4], tbox[kb, 5]) = _tri_box(
+                vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
+                vb[j2, 0], vb[j2, 1], vb[j2, 2])
+            for i in range(3):
+                tnrm[kb, i] = R[i, 0] * nBb[tb, 0] + R[i, 1] * nBb[tb, 1] + R[i, 2] * nBb[tb, 2]
+            tstamp[kb] = 1
+        if build:
+            if (abox[ka, 0] > tbox[kb, 3] + grow or tbox[kb, 0] - grow > abox[ka, 3] or
+                    abox[ka, 1] > tbox[kb, 4] + grow or tbox[kb, 1] - grow > abox[ka, 4] or
+                    abox[ka, 2] > tbox[kb, 5] + grow or tbox[kb, 2] - grow > abox[ka, 5]):
+                continue
+            if nrec >= 0 and nrec < tris.shape[0]:
+                tris[nrec, 0] = ka
+                tris[nrec, 1] = kb
+                nrec += 1
+            else:
+                nrec = -1
+            if not touching:
+                continue
+        ntest += 1
+        if (abox[ka, 0] > tbox[kb, 3] or tbox[kb, 0] > abox[ka, 3] or abox[ka, 1] > tbox[kb, 4] or
+                tbox[kb, 1] > abox[ka, 4] or abox[ka, 2] > tbox[kb, 5] or tbox[kb, 2] > abox[ka, 5]):
             continue
-        # split the node with the larger box (a leaf cannot be split)
-        ea = ohA[ia, 0]
-        eb = ohB[ib, 0]
-        if leafB or (not leafA and ea >= eb):
-            stack[ns, 0] = lA[ia]
-            stack[ns, 1] = ib
-            stack[ns + 1, 0] = rA[ia]
-            stack[ns + 1, 1] = ib
-        else:
-            stack[ns, 0] = ia
-            stack[ns, 1] = lB[ib]
-            stack[ns + 1, 0] = ia
-            stack[ns + 1, 1] = rB[ib]
-        ns += 2
-
-    return npair, nx, ncr, nvisit, nleaf, status, nrec
+        # --- exact test of the pair
+        ax0, ay0, az0 = vA[i0, 0], vA[i0, 1], vA[i0, 2]
+        ax1, ay1, az1 = vA[i1, 0], vA[i1, 1], vA[i1, 2]
+        ax2, ay2, az2 = vA[i2, 0], vA[i2, 1], vA[i2, 2]
+        bx0, by0, bz0 = vb[j0, 0], vb[j0, 1], vb[j0, 2]
+        bx1, by1, bz1 = vb[j1, 0], vb[j1, 1], vb[j1, 2]
+        bx2, by2, bz2 = vb[j2, 0], vb[j2, 1], vb[j2, 2]
+        nb0 = tnrm[kb, 0]
+        nb1 = tnrm[kb, 1]
+        nb2 = tnrm[kb, 2]
+        # plane rejection (Moller 1997): a triangle wholly on one side of the other's plane
+        # cannot cross it
+        na0 = nA[ta, 0]
+        na1 = nA[ta, 1]
+        na2 = nA[ta, 2]
+        da0 = (bx0 - ax0) * na0 + (by0 - ay0) * na1 + (bz0 - az0) * na2
+        da1 = (bx1 - ax0) * na0 + (by1 - ay0) * na1 + (bz1 - az0) * na2
+        da2 = (bx2 - ax0) * na0 + (by2 - ay0) * na1 + (bz2 - az0) * na2
+        if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
+            continue
+        db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
+        db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
+        db2 = (ax2 - bx0) * nb0 + (ay2 - by0) * nb1 + (az2 - bz0) * nb2
+        if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
+            continue
+        # edges of A's triangle through B's triangle, then B's through A's; corners go
+        # through `tv` (scalars, no array views in this loop)
+        tv[0, 0], tv[0, 1], tv[0, 2] = ax0, ay0, az0
+        tv[1, 0], tv[1, 1], tv[1, 2] = ax1, ay1, az1
+        tv[2, 0], tv[2, 1], tv[2, 2] = ax2, ay2, az2
+        tv[3, 0], tv[3, 1], tv[3, 2] = bx0, by0, bz0
+        tv[4, 0], tv[4, 1], tv[4, 2] = bx1, by1, bz1
+        tv[5, 0], tv[5, 1], tv[5, 2] = bx2, by2, bz2
+        crossed = False
+        for e in range(6):
+            if e < 3:
+                cp = e
+                cq = (e + 1) % 3
+                co = 3
+                mesh = 0
+                pi = fA[ta, cp]
+                qi = fA[ta, cq]
+                nv = nvA
+                m0, m1, m2 = nb0, nb1, nb2
+                other = tb
+            else:
+                cp = e
+                cq = 3 + (e - 2) % 3
+                co = 0
+                mesh = 1
+                pi = fB[tb, cp - 3]
+                qi = fB[tb, cq - 3]
+                nv = nvB
+                m0, m1, m2 = na0, na1, na2
+                other = ta
+            px, py, pz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
+            qx, qy, qz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
+            hit, s, x0, x1, x2 = _seg_tri(
+                px, py, pz, qx, qy, qz, tv[co, 0], tv[co, 1], tv[co, 2],
+                tv[co + 1, 0], tv[co + 1, 1], tv[co + 1, 2], tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2])
+            if hit:
+                crossed = True
+                d = (qx - px) * m0 + (qy - py) * m1 + (qz - pz) * m2
+                if ncr < cap:
+                    cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, nv, s, d > 0.0)
+                    cr_pair[ncr] = npair
+                    cr_other[ncr] = other
+                    ncr += 1
+                if nx < cap:
+                    xpt[nx, 0] = x0
+                    xpt[nx, 1] = x1
+                    xpt[nx, 2] = x2
+                    xpt_pair[nx] = npair
+                    nx += 1
+        if crossed:
+            if npair < cap:
+                pair_a[npair] = ta
+                pair_b[npair] = tb
+                npair += 1
+            else:
+                status = STATUS_OVERFLOW
+    return npair, nx, ncr, nvisit, nleaf, status, nrec if not use else ntris_in, ntest
 
 
 @njit(cache=True)
-def _cache_mode(B, R, t, leaves, meta):
-    """CACHE_USE if the recorded leaf pairs still cover every touching one: no point of the
-    recorded part of B (a ball of radius meta[17] about meta[14:17], B frame) moved more than
-    the margin in A's frame since the recording pose (meta[2:11] R, meta[11:14] t)."""
+def _cache_mode(B, R, t, tris, meta):
+    """CACHE_USE if the recorded triangle pairs still cover every touching one: no point of
+    the recorded part of B (a ball of radius meta[17] about meta[14:17], B frame) moved more
+    than the margin in A's frame since the recording pose (meta[2:11] R, meta[11:14] t)."""
     margin = meta[1]
     if margin <= 0.0:
         return CACHE_OFF
@@ -620,23 +679,30 @@ def _cache_mode(B, R, t, leaves, meta):
 
 
 @njit(cache=True)
-def _cache_store(B, R, t, leaves, nrec, meta):
-    """Record the pose and the region (centre, radius in B's frame) of B's recorded leaves."""
+def _cache_store(B, R, t, tris, nrec, meta):
+    """Record the pose and the region (centre, radius in B's frame) of B's recorded
+    triangles (B's root box when none was near)."""
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
     if nrec < 0:
         meta[0] = -1.0
         return
-    # the recorded B leaves, or B's root box when nothing was near
-    nodes = leaves[:nrec, 1] if nrec > 0 else np.zeros(1, np.int64)
     c = np.zeros(3)
-    for ib in nodes:
-        c += ocB[ib]
-    c /= nodes.shape[0]
     rad = 0.0
-    for ib in nodes:
-        h = math.sqrt(ohB[ib, 0] ** 2 + ohB[ib, 1] ** 2 + ohB[ib, 2] ** 2)
-        d = math.sqrt((ocB[ib, 0] - c[0]) ** 2 + (ocB[ib, 1] - c[1]) ** 2 + (ocB[ib, 2] - c[2]) ** 2)
-        rad = max(rad, d + h)
+    if nrec == 0:
+        c[:] = ocB[0]
+        rad = math.sqrt(ohB[0, 0] ** 2 + ohB[0, 1] ** 2 + ohB[0, 2] ** 2)
+    else:
+        for k in range(nrec):
+            tb = oB[tris[k, 1]]
+            for e in range(3):
+                c += vBb[fB[tb, e]]
+        c /= 3.0 * nrec
+        for k in range(nrec):
+            tb = oB[tris[k, 1]]
+            for e in range(3):
+                v = fB[tb, e]
+                d = math.sqrt((vBb[v, 0] - c[0]) ** 2 + (vBb[v, 1] - c[1]) ** 2 + (vBb[v, 2] - c[2]) ** 2)
+                rad = max(rad, d)
     meta[0] = float(nrec)
     for i in range(3):
         for j in range(3):
@@ -646,13 +712,13 @@ def _cache_store(B, R, t, leaves, nrec, meta):
     meta[17] = rad
 
 
-def new_leaf_cache(margin=0.0, capacity=20000):
-    """(leaves, meta) for `overlap_pieces`: the recorded leaf pairs of one mesh pair and
-    their pose. margin (mm) 0 turns the cache off."""
+def new_leaf_cache(margin=0.0, capacity=200000):
+    """(tris, meta) for `overlap_pieces`: the recorded candidate triangle pairs of one mesh
+    pair and their pose. margin (mm) 0 turns the cache off."""
     meta = np.zeros(CACHE_META)
     meta[0] = -1.0
     meta[1] = margin
-    return np.zeros((capacity if margin > 0 else 1, 2), np.int64), meta
+    return np.zeros((capacity if margin > 0 else 1, 2), np.int32), meta
 
 
 @njit(cache=True)
@@ -660,11 +726,12 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
-    overwritten. leaves, meta: the pair's leaf cache (`new_leaf_cache`; margin 0 = off):
-    while B has moved less than the margin since the descent was recorded, the recorded
-    leaf pairs are tested instead of descending the trees (same result, less work).
-    diag (8,) int64 receives counts: node pairs visited, leaf pairs, crossing triangle
-    pairs, edge crossings, inside vertices of A and of B, local triangles.
+    overwritten. leaves, meta: the pair's descent cache (`new_leaf_cache`; margin 0 =
+    off): while B has moved less than the margin since the descent was recorded, the
+    recorded candidate triangle pairs are tested instead of descending the trees (same
+    result, less work). diag (8,) int64 receives counts: node pairs visited, leaf pairs,
+    crossing triangle pairs, edge crossings, inside vertices of A and of B, local
+    triangles, triangle pairs box-tested.
     Returns (number of pieces, status).
     """
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
@@ -689,7 +756,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     mode = _cache_mode(B, R, t, leaves, meta)
-    npair, nx, ncr, nvisit, nleaf, status, nrec = _descend(
+    npair, nx, ncr, nvisit, nleaf, status, nrec, ntest = _descend(
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
         mode, leaves, int(meta[0]), meta[1])
     if mode == CACHE_BUILD:
@@ -698,6 +765,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     diag[1] = nleaf
     diag[2] = npair
     diag[3] = ncr
+    diag[7] = ntest
     if npair == 0:
         return 0, status
     if ncr >= cap:
