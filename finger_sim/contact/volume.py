@@ -383,14 +383,17 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
-             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin):
+             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, region):
     """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
     mode CACHE_OFF: the plain descent. CACHE_BUILD: the descent with B's boxes grown by
     `margin`, recording in `tris` (DFS order; -1 if it overflows) every triangle pair
     (slots in tri_order) of the leaf pairs reached whose boxes overlap with B's grown by
-    the margin; only the pairs the plain descent reaches are tested. CACHE_USE: no
+    the margin, unless B's triangle lies wholly beyond the margin on one side of A's
+    triangle's plane (moving < margin it cannot cross it); only the pairs the plain
+    descent reaches are tested; `region` (6,) receives the box (B frame) of the B leaves
+    reached, whose motion the cache's validity check bounds. CACHE_USE: no
     descent; the first `ntris_in` recorded triangle pairs (a superset of the touching
     ones while B moved < margin) are tested in the same order, so the result is the
     same as the plain descent's.
@@ -495,6 +498,12 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                         ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2])
                 if touching:
                     nleaf += 1
+                if build:
+                    for i in range(3):
+                        ext = (abs(oaB[ib, 0, i]) * ohB[ib, 0] + abs(oaB[ib, 1, i]) * ohB[ib, 1] +
+                               abs(oaB[ib, 2, i]) * ohB[ib, 2])
+                        region[i] = min(region[i], ocB[ib, i] - ext)
+                        region[3 + i] = max(region[3 + i], ocB[ib, i] + ext)
                 in_leaf = True
                 ka = sA[ia]
                 ka_end = sA[ia] + cA[ia]
@@ -555,7 +564,15 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                     abox[ka, 1] > tbox[kb, 4] + grow or tbox[kb, 1] - grow > abox[ka, 4] or
                     abox[ka, 2] > tbox[kb, 5] + grow or tbox[kb, 2] - grow > abox[ka, 5]):
                 continue
-            if nrec >= 0 and nrec < tris.shape[0]:
+            na0 = nA[ta, 0]
+            na1 = nA[ta, 1]
+            na2 = nA[ta, 2]
+            da0 = (vb[j0, 0] - vA[i0, 0]) * na0 + (vb[j0, 1] - vA[i0, 1]) * na1 + (vb[j0, 2] - vA[i0, 2]) * na2
+            da1 = (vb[j1, 0] - vA[i0, 0]) * na0 + (vb[j1, 1] - vA[i0, 1]) * na1 + (vb[j1, 2] - vA[i0, 2]) * na2
+            da2 = (vb[j2, 0] - vA[i0, 0]) * na0 + (vb[j2, 1] - vA[i0, 1]) * na1 + (vb[j2, 2] - vA[i0, 2]) * na2
+            if min(da0, da1, da2) > grow or max(da0, da1, da2) < -grow:
+                pass        # beyond the margin on one side of A's plane: not recorded
+            elif nrec >= 0 and nrec < tris.shape[0]:
                 tris[nrec, 0] = ka
                 tris[nrec, 1] = kb
                 nrec += 1
@@ -679,30 +696,22 @@ def _cache_mode(B, R, t, tris, meta):
 
 
 @njit(cache=True)
-def _cache_store(B, R, t, tris, nrec, meta):
-    """Record the pose and the region (centre, radius in B's frame) of B's recorded
-    triangles (B's root box when none was near)."""
+def _cache_store(B, R, t, nrec, region, meta):
+    """Record the pose and the region (centre, radius in B's frame) of the B leaves the
+    recording descent reached (B's root box when none was near)."""
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
     if nrec < 0:
         meta[0] = -1.0
         return
     c = np.zeros(3)
-    rad = 0.0
-    if nrec == 0:
+    if region[3] < region[0]:
         c[:] = ocB[0]
         rad = math.sqrt(ohB[0, 0] ** 2 + ohB[0, 1] ** 2 + ohB[0, 2] ** 2)
     else:
-        for k in range(nrec):
-            tb = oB[tris[k, 1]]
-            for e in range(3):
-                c += vBb[fB[tb, e]]
-        c /= 3.0 * nrec
-        for k in range(nrec):
-            tb = oB[tris[k, 1]]
-            for e in range(3):
-                v = fB[tb, e]
-                d = math.sqrt((vBb[v, 0] - c[0]) ** 2 + (vBb[v, 1] - c[1]) ** 2 + (vBb[v, 2] - c[2]) ** 2)
-                rad = max(rad, d)
+        for i in range(3):
+            c[i] = 0.5 * (region[i] + region[3 + i])
+        rad = 0.5 * math.sqrt((region[3] - region[0]) ** 2 + (region[4] - region[1]) ** 2 +
+                              (region[5] - region[2]) ** 2)
     meta[0] = float(nrec)
     for i in range(3):
         for j in range(3):
@@ -756,11 +765,14 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     mode = _cache_mode(B, R, t, leaves, meta)
+    region = np.empty(6)
+    region[:3] = 1e300
+    region[3:] = -1e300
     npair, nx, ncr, nvisit, nleaf, status, nrec, ntest = _descend(
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
-        mode, leaves, int(meta[0]), meta[1])
+        mode, leaves, int(meta[0]), meta[1], region)
     if mode == CACHE_BUILD:
-        _cache_store(B, R, t, leaves, nrec, meta)
+        _cache_store(B, R, t, nrec, region, meta)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
