@@ -7,6 +7,7 @@ numba kernels take (see `MESH_FIELDS` for its order and shapes).
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 LEAF_SIZE = 4  # triangles per BVH leaf: small leaves keep the contact cost near the patch size
 
@@ -77,6 +78,60 @@ def build_bvh(vert: np.ndarray, face: np.ndarray):
             np.array(start, np.int64), np.array(count, np.int64), order)
 
 
+@njit(cache=True)
+def _node_boxes(vert, face, order, lo, hi):
+    """OBB (centre, axes as rows, half extents) of each node's vertices: principal axes of
+    their covariance, largest spread first, right-handed."""
+    nn = lo.shape[0]
+    c = np.zeros((nn, 3))
+    ax = np.zeros((nn, 3, 3))
+    h = np.zeros((nn, 3))
+    stamp = np.full(vert.shape[0], -1, np.int64)
+    idx = np.empty(vert.shape[0], np.int64)
+    for i in range(nn):
+        m = 0
+        for k in range(lo[i], hi[i]):
+            for e in range(3):
+                v = face[order[k], e]
+                if stamp[v] != i:
+                    stamp[v] = i
+                    idx[m] = v
+                    m += 1
+        mu = np.zeros(3)
+        for k in range(m):
+            mu += vert[idx[k]]
+        mu /= m
+        cov = np.eye(3)
+        if m > 1:
+            cov[:, :] = 0.0
+            for k in range(m):
+                d = vert[idx[k]] - mu
+                for r in range(3):
+                    for s in range(3):
+                        cov[r, s] += d[r] * d[s]
+            cov /= m - 1
+        _, vecs = np.linalg.eigh(cov)
+        axes = np.empty((3, 3))
+        for r in range(3):
+            axes[r] = vecs[:, 2 - r]
+        if np.linalg.det(axes) < 0:
+            axes[2] *= -1.0
+        pmin = np.full(3, np.inf)
+        pmax = np.full(3, -np.inf)
+        for k in range(m):
+            d = vert[idx[k]] - mu
+            for r in range(3):
+                pr = d[0] * axes[r, 0] + d[1] * axes[r, 1] + d[2] * axes[r, 2]
+                pmin[r] = min(pmin[r], pr)
+                pmax[r] = max(pmax[r], pr)
+        mid = 0.5 * (pmin + pmax)
+        for r in range(3):
+            c[i, r] = mu[r] + mid[0] * axes[0, r] + mid[1] * axes[1, r] + mid[2] * axes[2, r]
+            h[i, r] = 0.5 * (pmax[r] - pmin[r]) + 1e-9
+        ax[i] = axes
+    return c, ax, h
+
+
 def node_obbs(vert, face, order, start, count, left, right):
     """Oriented boxes per node (principal axes of the node's vertices).
 
@@ -84,31 +139,15 @@ def node_obbs(vert, face, order, start, count, left, right):
     neighbouring patches overlap across the whole joint; boxes aligned with the surface
     are thin and separate as soon as the surfaces do.
     """
-    nn = len(start)
-    c = np.zeros((nn, 3))
-    ax = np.zeros((nn, 3, 3))
-    h = np.zeros((nn, 3))
     # leaf ranges: an inner node covers the span of its leaves in `order`
     lo = start.copy()
     hi = start + count
-    for i in range(nn - 1, -1, -1):  # children come after parents in the build order
+    for i in range(len(start) - 1, -1, -1):  # children come after parents in the build order
         if count[i] == 0:
             lo[i] = min(lo[left[i]], lo[right[i]])
             hi[i] = max(hi[left[i]], hi[right[i]])
-    for i in range(nn):
-        pts = vert[np.unique(face[order[lo[i]:hi[i]]])]
-        mu = pts.mean(axis=0)
-        cov = np.cov((pts - mu).T) if len(pts) > 1 else np.eye(3)
-        _, vecs = np.linalg.eigh(cov)
-        axes = vecs.T[::-1].copy()          # rows, largest spread first
-        if np.linalg.det(axes) < 0:
-            axes[2] *= -1
-        proj = (pts - mu) @ axes.T
-        pmin, pmax = proj.min(axis=0), proj.max(axis=0)
-        c[i] = mu + ((pmin + pmax) / 2) @ axes
-        ax[i] = axes
-        h[i] = (pmax - pmin) / 2 + 1e-9
-    return c, ax, h
+    return _node_boxes(np.ascontiguousarray(vert, np.float64), np.ascontiguousarray(face, np.int64),
+                       np.ascontiguousarray(order, np.int64), lo, hi)
 
 
 class ContactMesh:
