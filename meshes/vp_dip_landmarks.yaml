@@ -5,8 +5,8 @@ units: mm
 mesh: vp_dip.stl
 landmarks:
   hinge: [0.0, 0.0, 0.0]
-  a5_pulley_1: [-0.9571, -2.1349, 0.0]
-  a5_pulley_2: [-4.3536, -1.1303, 0.0]
+  a5_pulley_1: [0.2919, -1.9456, 0.0]
+  a5_pulley_2: [-1.6383, -2.1185, 0.0]
   cr_attach_radial: [-4.6581, 0.8634, 2.4]
   acl_palmar_radial: [-2.3021, 0.2819, 3.4]
   cr_attach_ulnar: [-4.6581, 0.8628, -2.4]

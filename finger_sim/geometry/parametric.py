@@ -509,11 +509,18 @@ def _distal_base_landmarks(L, mesh, spec_ins, bone, joint, lm):
         L[f"acl_insertion_{side}"] = cp[0]
 
 
-def _plate_landmarks(mesh, hp, spec, lm, A, x_prox, pulley_names):
+def _pulley_angles(lm, joint):
+    """The plate's two pulley angles (deg about the joint axis) for `joint`: one list for
+    both plates, or {pip: [..], dip: [..]}."""
+    a = lm["plate_pulley_angles"]
+    return a[joint] if isinstance(a, dict) else a
+
+
+def _plate_landmarks(mesh, hp, spec, lm, A, x_prox, pulley_names, pulley_angles):
     """Plate landmarks; A = joint axis centre in the plate frame."""
     L = {"hinge": np.zeros(3)}
     off = lm["fdp_offset_plate"]
-    for name, ang in zip(pulley_names, lm["plate_pulley_angles"]):
+    for name, ang in zip(pulley_names, pulley_angles):
         p = _radial_hit(mesh, A, ang, 0.0, outer=True)
         u = (p - A) / np.linalg.norm((p - A)[:2])
         u[2] = 0.0
@@ -601,9 +608,11 @@ def _landmarks(G, P, hpip, hdip, A_pip, A_dip, H_pip_mp, H_dip_dp, xp_pip, xp_di
     A_in_vp_pip = -(H_pip_mp)                 # MP origin (= PIP axis) relative to the hinge
     A_in_vp_dip = -(H_dip_dp)
     G.landmarks["vp_pip"] = _plate_landmarks(G.meshes["vp_pip"], hpip, P["palmar_plates"]["vp_pip"],
-                                             lm, A_in_vp_pip, xp_pip, ("a3_pulley_1", "a3_pulley_2"))
+                                             lm, A_in_vp_pip, xp_pip, ("a3_pulley_1", "a3_pulley_2"),
+                                             _pulley_angles(lm, "pip"))
     G.landmarks["vp_dip"] = _plate_landmarks(G.meshes["vp_dip"], hdip, P["palmar_plates"]["vp_dip"],
-                                             lm, A_in_vp_dip, xp_dip, ("a5_pulley_1", "a5_pulley_2"))
+                                             lm, A_in_vp_dip, xp_dip, ("a5_pulley_1", "a5_pulley_2"),
+                                             _pulley_angles(lm, "dip"))
 
     for b in BODIES:
         m = G.meshes[b]

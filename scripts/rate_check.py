@@ -1,0 +1,53 @@
+"""Quasi-static check: compare two flexion runs of the same model at different ramp rates.
+
+    finger-sim run params/finger.yaml --protocol flexion --out out/full
+    finger-sim run params/finger.yaml --protocol flexion --out out/half --set drive.ramp.rate=5
+    python scripts/rate_check.py out/full out/half
+
+Prints, for PIP and DIP flexion, the median and largest difference between the runs over
+their common excursion range (from 1 mm of pull; angles interpolated on excursion) and
+where the largest one is. A quasi-static pull moves every angle by < 1 deg when the rate
+is halved.
+"""
+from __future__ import annotations
+
+import csv
+import sys
+
+import numpy as np
+
+
+def _series(run, column):
+    with open(f"{run}/timeseries.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    e = np.array([float(r["excursion_mm"]) for r in rows])
+    v = np.array([float(r[column]) for r in rows])
+    keep = np.r_[True, np.diff(e) > 1e-9]     # the settling at the start has no pull
+    return e[keep], v[keep]
+
+
+def compare(run_a, run_b, start_mm=1.0, n=400):
+    """{column: (median deg, max deg, excursion of the max mm)} over the common range."""
+    out = {}
+    for col in ("pip_flexion_deg", "dip_flexion_deg"):
+        ea, va = _series(run_a, col)
+        eb, vb = _series(run_b, col)
+        ex = np.linspace(start_mm, min(ea.max(), eb.max()), n)
+        d = np.abs(np.interp(ex, ea, va) - np.interp(ex, eb, vb))
+        i = int(np.argmax(d))
+        out[col] = (float(np.median(d)), float(d[i]), float(ex[i]))
+    return out
+
+
+def main(argv=None):
+    argv = sys.argv[1:] if argv is None else argv
+    if len(argv) != 2:
+        print(__doc__)
+        return 2
+    for col, (med, mx, at) in compare(*argv).items():
+        print(f"{col:16s} median {med:5.2f} deg, max {mx:5.2f} deg at {at:5.2f} mm of excursion")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
