@@ -6,7 +6,7 @@ mesh: vp_pip.stl
 landmarks:
   hinge: [0.0, 0.0, 0.0]
   a3_pulley_1: [-1.3281, -2.4553, 0.0]
-  a3_pulley_2: [-5.4648, -0.8321, 0.0]
+  a3_pulley_2: [-3.4354, -2.2116, 0.0]
   cr_attach_radial: [-4.7765, 0.9408, 3.4]
   acl_palmar_radial: [-3.1289, 0.4584, 4.4]
   cr_attach_ulnar: [-4.7765, 1.1456, -3.4]

@@ -227,10 +227,12 @@ landmarks:
   fdp_offset_mp: 1.5                  # palmar to the MP palmar surface [AN]
   fdp_offset_plate: 1.2               # palmar to the plate palmar surface -> PIP arm about 7.2, DIP 5.4 [AN]
   a4_x: [21.1, 17.5, 11.0, 6.5]       # CP4..CP7 on MP (distal to proximal), A4 at mid MP [DOYLE]
-  # CP8/CP9 (A3 pulley) and CP2/CP3 (A5) about the joint axis, deg [DOYLE]. A5 sits on the plate's
-  # distal part: at -125 its proximal point turned with the DP into line with CP4 by DIP 25 deg and
-  # the DIP moment arm fell 4.7 -> 3.2 -> 2.2 mm/rad (0-20-40-60 deg), against about 5 mm [AN]
-  plate_pulley_angles: {pip: [-88.0, -125.0], dip: [-75.0, -95.0]}
+  # CP8/CP9 (A3 pulley) and CP2/CP3 (A5) about the joint axis, deg [DOYLE], on the plates' distal
+  # parts: at -125 the proximal point of each turned with the distal bone into line with the next
+  # point on the proximal bone (CP10 on PP, CP4 on MP), and the FDP moment arms collapsed in
+  # flexion (PIP 7.8 -> 4.0 mm/rad at 30 -> 80 deg, DIP 4.7 -> 2.2 over 0 -> 60) against about
+  # 7-8 and 5 mm [AN]; the finger then stalled short of PIP 90 deg
+  plate_pulley_angles: {pip: [-88.0, -105.0], dip: [-75.0, -95.0]}
   fdp_insertion_x: 4.6                # CP1 on the DP palmar base [CHOICE]
   terminal_tendon: [1.0, 2.0]         # ORL point 1 on DP: x, |z|; placed orl_offset above the MP head dorsal surface (dorsal to the DIP axis) [CHOICE]
   orl_pp: [-11.0, 4.6]                # ORL point 10 on PP: x from axis, |z| (palmar-lateral, A2 level) [BRIEF]
