@@ -2,11 +2,12 @@
 
     finger-sim run params/finger.yaml --protocol flexion --out out/full
     finger-sim run params/finger.yaml --protocol flexion --out out/half --set drive.ramp.rate=5
-    python scripts/rate_check.py out/full out/half
+    python scripts/rate_check.py out/full out/half [--to-pip 90]
 
 Prints, for PIP and DIP flexion, the median and largest difference between the runs over
 their common excursion range (from 1 mm of pull; angles interpolated on excursion) and
-where the largest one is. A quasi-static pull moves every angle by < 1 deg when the rate
+where the largest one is; --to-pip ends the range where the first run reaches that PIP
+angle (the pull past full flexion crushes the plates and is not quasi-static). A quasi-static pull moves every angle by < 1 deg when the rate
 is halved.
 """
 from __future__ import annotations
@@ -26,13 +27,18 @@ def _series(run, column):
     return e[keep], v[keep]
 
 
-def compare(run_a, run_b, start_mm=1.0, n=400):
+def compare(run_a, run_b, start_mm=1.0, n=400, to_pip=None):
     """{column: (median deg, max deg, excursion of the max mm)} over the common range."""
     out = {}
+    end = np.inf
+    if to_pip is not None:
+        e, pip = _series(run_a, "pip_flexion_deg")
+        if np.any(pip >= to_pip):
+            end = float(e[np.argmax(pip >= to_pip)])
     for col in ("pip_flexion_deg", "dip_flexion_deg"):
         ea, va = _series(run_a, col)
         eb, vb = _series(run_b, col)
-        ex = np.linspace(start_mm, min(ea.max(), eb.max()), n)
+        ex = np.linspace(start_mm, min(ea.max(), eb.max(), end), n)
         d = np.abs(np.interp(ex, ea, va) - np.interp(ex, eb, vb))
         i = int(np.argmax(d))
         out[col] = (float(np.median(d)), float(d[i]), float(ex[i]))
@@ -40,11 +46,16 @@ def compare(run_a, run_b, start_mm=1.0, n=400):
 
 
 def main(argv=None):
-    argv = sys.argv[1:] if argv is None else argv
+    argv = list(sys.argv[1:] if argv is None else argv)
+    to_pip = None
+    if "--to-pip" in argv:
+        k = argv.index("--to-pip")
+        to_pip = float(argv[k + 1])
+        del argv[k:k + 2]
     if len(argv) != 2:
         print(__doc__)
         return 2
-    for col, (med, mx, at) in compare(*argv).items():
+    for col, (med, mx, at) in compare(*argv, to_pip=to_pip).items():
         print(f"{col:16s} median {med:5.2f} deg, max {mx:5.2f} deg at {at:5.2f} mm of excursion")
     return 0
 
