@@ -1,6 +1,6 @@
 """Contact cost: the condyle-in-socket pair (ball ~5k triangles, socket ~10k, 0.05 mm
 overlap). Prints the median microseconds of one `overlap_pieces` evaluation (full tree
-descent, and with the leaf-pair cache of a nearby earlier call reused) and, in the same
+descent, and with the descent cache of a nearby earlier call reused) and, in the same
 run, of one python-fcl all-contacts collide() on the same pair.
 
     python benchmarks/contact.py
@@ -36,7 +36,7 @@ def main():
         overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *cache)     # records the leaf pairs
         us_c = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *cache))
         overlap_pieces(aa, bb, np.eye(3), t, 48, out, diag, 0, *new_leaf_cache())
-        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation ({us_c:7.1f} us with the leaf cache reused), "
+        print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation ({us_c:7.1f} us with the descent cache reused), "
               f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
               f"leaf pairs {diag[1]}, local tris {diag[6]}")
     ma = fcl.BVHModel()

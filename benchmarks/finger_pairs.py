@@ -1,7 +1,7 @@
 """Contact cost of the default finger: its contact pairs at a realistic pose (t = 0.02 s,
 bones pressed by a small tendon pull and the plate forces). Prints the median
 microseconds of each pair's contact (`dynamics.pair_loads`) with a full tree descent and
-with the leaf-pair cache reused (a nearby pose: Newton iterates, the next steps), of one
+with the descent cache reused (a nearby pose: Newton iterates, the next steps), of one
 full `dynamics.evaluate` both ways, and each pair's result (force, depth, volume) so a
 change in results is visible.
 

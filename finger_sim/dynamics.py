@@ -63,7 +63,7 @@ def time_functions(model, t, ev):
 
 def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None, caches=None):
     """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports). caches: one
-    leaf cache per contact pair (contact_caches), or None."""
+    descent cache per contact pair (contact_caches), or None."""
     m = model
     rotations(q, ev.rot)
     ev.f[:] = 0.0
@@ -100,8 +100,8 @@ _NO_CACHE = new_leaf_cache()
 
 
 def contact_caches(model):
-    """One leaf-pair cache per contact pair (mutable state, kept beside the model), with the
-    margin integrator.cache_margin."""
+    """One descent cache (candidate triangle pairs) per contact pair (mutable state, kept
+    beside the model), with the margin integrator.cache_margin."""
     return [new_leaf_cache(model.integrator["cache_margin"]) for _ in model.pair_names]
 
 

@@ -45,7 +45,7 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, ro
                  leaves, meta):
     """Add the contact loads of one pair into f, tau. pieces_out (MAX_PIECES, PIECE_COLS + 2)
     receives each piece in world coordinates plus its force and x_dot. leaves, meta: the
-    pair's leaf cache (volume.new_leaf_cache).
+    pair's descent cache (volume.new_leaf_cache).
     Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
     """
     R1 = rot[i1]

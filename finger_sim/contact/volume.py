@@ -34,7 +34,7 @@ MAX_HITS = 12           # surface crossings kept per column
 NORMAL_P1P2 = 0        # n = unit(P1 -> P2), x = |P1 P2|  (MODEL.md section 2 as written)
 NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 - P1) . n
 
-CACHE_OFF = 0           # leaf-pair cache modes of _descend
+CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
 CACHE_META = 18         # [n recorded (-1 none), margin, R0 (9), t0 (3), region centre (3), radius]
