@@ -81,3 +81,23 @@ def test_unknown_landmark_is_a_clear_error(tmp_path):
     data["ligaments"]["pip"]["bogus"] = {"ulnar": {"k": 1, "eps_star": 0.1}}
     with pytest.raises(SpecError, match="ligaments.pip.bogus"):
         build_scene(data, "finger.yaml", tmp_path)
+
+
+def _fdp_length(sets):
+    from finger_sim.dynamics import evaluate
+    from finger_sim.simulate import Simulation
+    m = compile_scene(validate_scene(load_finger(FINGER, sets=sets), str(FINGER)))
+    s = Simulation(m)
+    evaluate(m, 0.0, s.x, s.q, s.v, s.w, s.ev)
+    return s.ev.elem_len[m.elem_names.index("fdp")]
+
+
+def test_fdp_keeps_its_dip_moment_arm_in_flexion():
+    """Excursion of the FDP over the DIP on rigid poses (plates seated), PIP at 30 deg: its
+    mean moment arm over DIP 0-60 deg is about 5 mm [An 1983]. With the A5 pulley's
+    proximal point on the plate's proximal end it turned into line with CP4 and the arm
+    fell to 3.4 mm (4.7 -> 2.2 mm/rad over the range)."""
+    l0 = _fdp_length(["pose.pip=30", "pose.dip=0"])
+    l60 = _fdp_length(["pose.pip=30", "pose.dip=60"])
+    arm = (l0 - l60) / np.radians(60.0)
+    assert 4.2 <= arm <= 6.0, arm
