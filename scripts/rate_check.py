@@ -7,39 +7,36 @@
 Prints, for PIP and DIP flexion, the median and largest difference between the runs over
 their common excursion range (from 1 mm of pull; angles interpolated on excursion) and
 where the largest one is; --to-pip ends the range where the first run reaches that PIP
-angle (the pull past full flexion crushes the plates and is not quasi-static). A quasi-static pull moves every angle by < 1 deg when the rate
-is halved.
+angle (the pull past full flexion crushes the plates and is not quasi-static). A
+quasi-static pull moves every angle by < 1 deg when the rate is halved.
 """
 from __future__ import annotations
 
-import csv
 import sys
 
 import numpy as np
 
+from finger_sim.io import read_csv
 
-def _series(run, column):
-    with open(f"{run}/timeseries.csv", newline="") as fh:
-        rows = list(csv.DictReader(fh))
-    e = np.array([float(r["excursion_mm"]) for r in rows])
-    v = np.array([float(r[column]) for r in rows])
-    keep = np.r_[True, np.diff(e) > 1e-9]     # the settling at the start has no pull
-    return e[keep], v[keep]
+
+def _pulled(data):
+    """{column: array} of the samples where the excursion grew (the settling at the start
+    has no pull)."""
+    e = data["excursion_mm"]
+    keep = np.r_[True, np.diff(e) > 1e-9]
+    return {k: v[keep] for k, v in data.items()}
 
 
 def compare(run_a, run_b, start_mm=1.0, n=400, to_pip=None):
     """{column: (median deg, max deg, excursion of the max mm)} over the common range."""
+    a, b = (_pulled(read_csv(f"{r}/timeseries.csv")) for r in (run_a, run_b))
+    end = min(a["excursion_mm"].max(), b["excursion_mm"].max())
+    if to_pip is not None and np.any(a["pip_flexion_deg"] >= to_pip):
+        end = min(end, float(a["excursion_mm"][np.argmax(a["pip_flexion_deg"] >= to_pip)]))
+    ex = np.linspace(start_mm, end, n)
     out = {}
-    end = np.inf
-    if to_pip is not None:
-        e, pip = _series(run_a, "pip_flexion_deg")
-        if np.any(pip >= to_pip):
-            end = float(e[np.argmax(pip >= to_pip)])
     for col in ("pip_flexion_deg", "dip_flexion_deg"):
-        ea, va = _series(run_a, col)
-        eb, vb = _series(run_b, col)
-        ex = np.linspace(start_mm, min(ea.max(), eb.max(), end), n)
-        d = np.abs(np.interp(ex, ea, va) - np.interp(ex, eb, vb))
+        d = np.abs(np.interp(ex, a["excursion_mm"], a[col]) - np.interp(ex, b["excursion_mm"], b[col]))
         i = int(np.argmax(d))
         out[col] = (float(np.median(d)), float(d[i]), float(ex[i]))
     return out

@@ -669,7 +669,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
 
 
 @njit(cache=True)
-def _cache_mode(B, R, t, tris, meta):
+def _cache_mode(R, t, meta):
     """CACHE_USE if the recorded triangle pairs still cover every touching one: no point of
     the recorded part of B (a ball of radius meta[17] about meta[14:17], B frame) moved more
     than the margin in A's frame since the recording pose (meta[2:11] R, meta[11:14] t)."""
@@ -764,7 +764,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
     cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
-    mode = _cache_mode(B, R, t, leaves, meta)
+    mode = _cache_mode(R, t, meta)
     region = np.empty(6)
     region[:3] = 1e300
     region[3:] = -1e300

@@ -93,15 +93,14 @@ def full_flexion_stop(max_force, max_depth=0.2, stall_mm=1.0, stall_deg=2.0, max
     def stop(sim):
         nonlocal axes
         m = sim.m
+        T = sim.ev.elem_tension[m.elem_names.index("fdp")]
         if max_offset is not None:
             if axes is None:
                 axes = joint_axis_points(m)
             for j, off in axis_offsets(axes, sim.x, sim.q).items():
                 if off > max_offset:
                     return (f"full flexion: the {j.upper()} slid {off:.2f} mm off its axis (> {max_offset:g} mm) "
-                            f"at FDP force {sim.ev.elem_tension[m.elem_names.index('fdp')]:.3g} N")
-        e = m.elem_names.index("fdp")
-        T = sim.ev.elem_tension[e]
+                            f"at FDP force {T:.3g} N")
         if T > max_force:
             return f"full flexion: FDP force {T:.3g} N > {max_force:g} N"
         k = int(np.argmax(sim.ev.pair_depth)) if len(m.pair_names) else -1
