@@ -47,6 +47,10 @@ fdp: {k: 5000, eps_star: 0.01}
 # assembled extended pose, the table's eps*); {mode: rest_pose, pip: 30, dip: 15} (strain
 # eps*/4 there, the table's eps*). estimate-ligaments refines them by simulated flexions.
 rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
+# Simulated estimates: `--protocol estimate-ligaments --set protocols.estimate-ligaments.write=true`
+# writes this file beside finger.yaml; while it exists its eps* and rest lengths replace the
+# ones above (an explicit --set or overlay still wins). Not shipped: the default is the range mode.
+estimates: estimated_ligaments.yaml
 # Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 26.2, DIP
 # 13.5 deg, settled to 0.001 deg); the FDP starts just taut there.
 pose: {pip: 26.2, dip: 13.5}

@@ -123,9 +123,30 @@ def test_estimate_reads_lengths_at_the_resting_angles():
     assert lr == pytest.approx(15.6) and lm == pytest.approx(16.8)     # PIP 30 deg, 90 deg
     assert (e, l0) == pytest.approx(estimate_parameters(15.6, 16.8))
     lr, lm, _, _ = est["dip_pcl_dorsal_ulnar"]
-    k = int(np.argmin(np.abs(dip - 15.0)))
-    assert lr == pytest.approx(10.0 + 0.01 * dip[k]) and lm == pytest.approx(10.6)
+    # DIP 15 deg falls between samples (every 2/3 deg): read between them, not at the nearest
+    assert lr == pytest.approx(10.15, abs=1e-12) and lm == pytest.approx(10.6)
     assert est["pip_check_rein_ulnar"][2] is None and any("never longer" in w for w in warn)
+    # a run that starts flexed adds the extended pose's lengths to the range
+    est, _ = estimate.estimate_from_run(data, names, extended={n: 8.5 for n, _, _ in names})
+    assert est["pip_check_rein_ulnar"][1] == 8.5 and est["pip_pcl_dorsal_ulnar"][1] == pytest.approx(16.8)
+    assert est["pip_check_rein_ulnar"][2:] == pytest.approx(estimate_parameters(8.0, 8.5))
+
+
+def test_rest_length_is_read_where_the_flexion_passes_the_resting_angle():
+    """The spring-back and settling before the pull may swing past 30 deg: l_rest is read at
+    the last upward crossing before the largest flexion, between the two samples around it."""
+    pip = np.array([0.0, 20.0, 33.0, 27.0, 29.0, 31.0, 60.0, 90.0])
+    length = 5.0 + 0.1 * pip + 0.001 * pip ** 2
+    rows, warn = estimate.rest_lengths({"pip_flexion_deg": pip, "dip_flexion_deg": pip}, {"pip": 30.0})
+    assert not warn and rows["pip"] == (4, pytest.approx(0.5))
+    assert estimate._at(length, rows["pip"]) == pytest.approx(0.5 * (length[4] + length[5]))
+
+
+def test_longest_length_between_samples_is_the_parabola_vertex():
+    t = np.linspace(0.0, 1.0, 11)
+    q = 7.0 - 3.0 * (t - 0.437) ** 2              # peak 7.0 between samples 4 and 5
+    assert estimate.longest(q) == pytest.approx(7.0, abs=1e-12)
+    assert estimate.longest(t) == 1.0             # monotonic: the last sample
 
 
 def test_force_hold_holds_the_commanded_tension_and_the_welded_angle(coarse, tmp_path):
@@ -205,3 +226,30 @@ def test_full_flexion_stops_on_a_stall_not_on_a_snap():
     assert not any(stop(_fake_sim(0.5, xi, 10.0, 5.0)) for xi in x)
     # the safety cap still ends the run
     assert "FDP force" in full_flexion_stop(max_force=40.0)(_fake_sim(41.0, 1.0, 10.0, 5.0))
+
+
+def test_written_estimates_are_what_the_model_then_loads(tmp_path):
+    """write=true puts the estimate overlay where the params' `estimates:` key points, and
+    the next load of those params takes its eps* and rest lengths (a --set still wins)."""
+    import shutil
+
+    import yaml
+
+    from finger_sim.finger.builder import load_params
+    from finger_sim.protocols.common import Context
+
+    params = tmp_path / "finger.yaml"
+    shutil.copy(PARAMS, params)
+    ctx = Context(params, tmp_path / "out")
+    assert ctx.params["estimates"] == "estimated_ligaments.yaml"
+    target = estimate.estimates_target(ctx, True)
+    assert target == tmp_path / "estimated_ligaments.yaml"
+    assert estimate.estimates_target(ctx, None) is None
+    assert estimate.estimates_target(ctx, str(tmp_path / "x.yaml")) == tmp_path / "x.yaml"
+    before = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]
+    target.write_text(yaml.safe_dump({"ligaments": {"pip": {"pcl_central": {"ulnar": {
+        "eps_star": 0.0123, "rest_length": 7.01}}}}}))
+    after = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]
+    assert (after["eps_star"], after["rest_length"], after["k"]) == (0.0123, 7.01, before["k"])
+    edited = load_params(params, sets=["ligaments.pip.pcl_central.ulnar.eps_star=0.02"])
+    assert edited["ligaments"]["pip"]["pcl_central"]["ulnar"]["eps_star"] == 0.02

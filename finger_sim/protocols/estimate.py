@@ -9,14 +9,20 @@ tension-only linear spring unstrained there (k = K / l0, the law's slope beyond 
 each further iteration runs it (from the model's starting pose) with the
 Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
 every ligament or max_iter is reached. K stays as given.
+The range of motion is full extension to full flexion: l_max is the longest of the run
+(between samples at an interior peak, the parabola through the three around it) and of
+the lengths at the extended pose (iteration 0's first sample; the later runs start at
+rest and would otherwise miss the ligaments that are longest in extension).
 Resting angles (documented choice): PIP 30 deg (MODEL.md section 7); DIP 15 deg (the
 resting DIP of a relaxed finger is about half the PIP's). PIP ligaments and the ORL are
-measured at the sample where PIP = 30 deg, DIP ligaments where DIP = 15 deg; when the
-run does not reach that angle, its nearest sample is used and a warning is printed.
+measured where the flexion passes PIP = 30 deg, DIP ligaments where it passes DIP = 15
+deg, interpolated between the two samples around the crossing; when the run does not
+reach that angle, its nearest sample is used and a warning is printed.
 Output: DIR/estimated_ligaments.yaml, an overlay of eps_star and rest_length per
-ligament that params/finger.yaml picks up through its `estimates:` key once copied
-next to it (or written there with protocols.estimate-ligaments.write), and
-DIR/estimation.csv with every iteration.
+ligament, and DIR/estimation.csv with every iteration. With
+`--set protocols.estimate-ligaments.write=true` the overlay is also written to the file
+the params' `estimates:` key names (params/estimated_ligaments.yaml for the default
+model), which every later run of that model then loads; write=PATH writes it elsewhere.
 """
 from __future__ import annotations
 
@@ -27,6 +33,7 @@ import numpy as np
 import yaml
 
 from ..forces.ligament import estimate_parameters
+from ..spec import SpecError, read_yaml
 from .common import Context, print_table, write_rows, write_summary
 from .flexion import run_flexion
 
@@ -47,6 +54,15 @@ def ligament_names(params: dict):
     return out
 
 
+def _has(params, key):
+    d = params
+    for k in key:
+        if not isinstance(d, dict) or k not in d:
+            return False
+        d = d[k]
+    return isinstance(d, dict)
+
+
 def _entry(params, key):
     d = params
     for k in key:
@@ -55,23 +71,54 @@ def _entry(params, key):
 
 
 def rest_lengths(data, joint_deg=REST_DEG):
-    """Row index of the rest pose per joint (nearest sample to the resting angle)."""
+    """Per joint, where the run passes its resting angle: (row k, weight w) such that a
+    quantity there is (1 - w) q[k] + w q[k+1], linear between the samples around the last
+    upward crossing before the joint's largest flexion (a nearest sample is up to half an
+    output interval, ~1 deg, off: that noise alone kept the iteration from settling)."""
     rows, warn = {}, []
     for j, a in joint_deg.items():
-        ang = data[f"{j}_flexion_deg"]
+        ang = np.asarray(data[f"{j}_flexion_deg"], dtype=float)
+        top = int(np.argmax(ang))
+        up = np.nonzero((ang[:top] < a) & (ang[1:top + 1] >= a))[0]
+        if len(up):
+            k = int(up[-1])
+            rows[j] = (k, float((a - ang[k]) / (ang[k + 1] - ang[k])))
+            continue
         k = int(np.argmin(np.abs(ang - a)))
         if abs(ang[k] - a) > 2.0:
             warn.append(f"{j.upper()} never reached its resting angle {a:g} deg (closest {ang[k]:.1f} deg)")
-        rows[j] = k
+        rows[j] = (k, 0.0)
     return rows, warn
 
 
-def estimate_from_run(data, names):
+def _at(q, row):
+    k, w = row
+    return float(q[k]) if w == 0.0 else float((1.0 - w) * q[k] + w * q[k + 1])
+
+
+def longest(q):
+    """Largest value of a sampled length: at an interior peak, the vertex of the parabola
+    through the three samples around it (the samples straddle the true peak)."""
+    q = np.asarray(q, dtype=float)
+    k = int(np.argmax(q))
+    if 0 < k < len(q) - 1:
+        a, b, c = q[k - 1], q[k], q[k + 1]
+        den = a - 2.0 * b + c
+        if den < 0.0:
+            return float(b - 0.125 * (c - a) ** 2 / den)
+    return float(q[k])
+
+
+def estimate_from_run(data, names, extended=None):
+    """{name: (l_rest, l_max, eps*, l0)}, warnings. `extended` ({name: mm}) adds the lengths
+    at full extension to the range when the run starts flexed."""
     rows, warn = rest_lengths(data)
     est = {}
     for name, _, j in names:
         L = data[f"{name}_length_mm"]
-        l_rest, l_max = float(L[rows[j]]), float(np.max(L))
+        l_rest, l_max = _at(L, rows[j]), longest(L)
+        if extended is not None:
+            l_max = max(l_max, float(extended[name]))
         if l_max <= l_rest * (1 + 1e-9):
             warn.append(f"{name}: never longer than at rest (l_max {l_max:.4f} <= l_rest {l_rest:.4f} mm); "
                         "kept its eps*")
@@ -99,12 +146,29 @@ def apply_estimates(params, names, est, linear=False):
     return p
 
 
+def estimates_target(ctx: Context, write):
+    """Where `write` puts the estimates: true -> the file the params' `estimates:` key names
+    (default estimated_ligaments.yaml beside the params file), which the model then loads;
+    a path -> that file; false/None -> nowhere."""
+    if write is None or write is False:
+        return None
+    if write is True:
+        return ctx.params_path.parent / str(ctx.params.get("estimates") or "estimated_ligaments.yaml")
+    return Path(write)
+
+
 def protocol(ctx: Context) -> int:
     opts = ctx.protocol_options("estimate-ligaments")
     tol = float(opts.get("tol", 1e-3))
     max_iter = int(opts.get("max_iter", 8))
     names = ligament_names(ctx.params)
     ref = {n: float(_entry(ctx.params, key)["eps_star"]) for n, key, _ in names}
+    try:        # the table's values, not those of an earlier estimate the params loaded
+        raw = read_yaml(ctx.params_path)[0]
+        ref.update({n: float(_entry(raw, key)["eps_star"]) for n, key, _ in names
+                    if _has(raw, key) and "eps_star" in _entry(raw, key)})
+    except (OSError, SpecError):
+        pass
     params = copy.deepcopy(ctx.params)
     for _, key, _ in names:
         _entry(params, key)["type"] = "spring"
@@ -124,7 +188,11 @@ def protocol(ctx: Context) -> int:
             print(f"warning: iteration {it}: flexion {info.get('status')} at t = {info.get('t_reached_s', 0):.3g} s "
                   f"({info.get('error', '')}); using its {len(data['t_s'])} samples")
             code = 0
-        est, warn = estimate_from_run(data, names)
+        if it == 0:
+            # its first sample is the assembled extended pose: the range's other end, which
+            # the later runs (from the rest pose) do not pass
+            extended = {n: float(data[f"{n}_length_mm"][0]) for n, _, _ in names}
+        est, warn = estimate_from_run(data, names, extended)
         for n, (lr, lm, e, l0) in est.items():
             history.append({"iteration": it, "ligament": n, "l_rest_mm": lr, "l_max_mm": lm,
                             "eps_star": e if e is not None else float("nan"),
@@ -163,10 +231,11 @@ def protocol(ctx: Context) -> int:
     text = ("# estimated by finger-sim --protocol estimate-ligaments (MODEL.md section 3)\n"
             f"# converged: {converged} (tol {tol:g})\n" + yaml.safe_dump(overlay, sort_keys=False))
     (out / "estimated_ligaments.yaml").write_text(text)
-    if opts.get("write"):
-        target = Path(opts["write"])
+    target = estimates_target(ctx, opts.get("write"))
+    if target is not None:
         target.write_text(text)
-        print(f"wrote {target}")
+        print(f"wrote {target}: {ctx.params_path} now uses these values (its `estimates:` key)"
+              if target == estimates_target(ctx, True) and ctx.params.get("estimates") else f"wrote {target}")
     print_table(rows, ["ligament", "l_rest_mm", "l_max_mm", "eps_star_pct", "reference_pct", "l0_mm", "iterations"])
     for w_ in warn:
         print("warning:", w_)
