@@ -47,13 +47,16 @@ fdp: {k: 5000, eps_star: 0.01}
 # assembled extended pose, the table's eps*); {mode: rest_pose, pip: 30, dip: 15} (strain
 # eps*/4 there, the table's eps*). estimate-ligaments refines them by simulated flexions.
 rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
-# Simulated estimates: `--protocol estimate-ligaments --set protocols.estimate-ligaments.write=true`
-# writes this file beside finger.yaml; while it exists its eps* and rest lengths replace the
-# ones above (an explicit --set or overlay still wins). Not shipped: the default is the range mode.
+# The simulated estimates (`--protocol estimate-ligaments`, MODEL.md sec. 3 on this model's
+# own flexion) replace the range mode's eps* and rest lengths while this file exists; an
+# explicit --set or overlay still wins. The shipped file is that protocol's output on the
+# default mesh; `--set protocols.estimate-ligaments.write=true` rewrites it. The rigid poses
+# put the PIP PCL central 0.15 mm longer at rest than the simulated joint, which seats the
+# middle phalanx deeper: with the range mode's l0 that segment is slack at rest.
 estimates: estimated_ligaments.yaml
-# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 26.2, DIP
-# 13.5 deg, settled to 0.001 deg); the FDP starts just taut there.
-pose: {pip: 26.2, dip: 13.5}
+# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.86, DIP
+# 13.59 deg, settled to 0.002 deg from here and from PIP 26.2); the FDP starts just taut there.
+pose: {pip: 30.9, dip: 13.6}
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
 drive: {ramp: {rate: 10.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start

@@ -44,7 +44,7 @@ def test_ulnar_and_radial_are_mirror_sides_of_the_left_hand(model):
             assert z < 0, name
 
 
-EXTENDED = ["rest_lengths.mode=extended", "pose.pip=0", "pose.dip=0"]
+EXTENDED = ["estimates=null", "rest_lengths.mode=extended", "pose.pip=0", "pose.dip=0"]
 
 
 @pytest.fixture(scope="module")

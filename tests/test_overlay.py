@@ -91,7 +91,7 @@ def test_range_rest_lengths_give_mechanostat_strains_at_rest_and_longest():
     from finger_sim.compile import compile_scene
     from finger_sim.dynamics import Evaluation, evaluate
     from finger_sim.spec import validate_scene
-    sets = ["rest_lengths.mode=range", "rest_lengths.steps=2", "rest_lengths.range.pip=100",
+    sets = ["estimates=null", "rest_lengths.mode=range", "rest_lengths.steps=2", "rest_lengths.range.pip=100",
             "rest_lengths.range.dip=80"]
     m = compile_scene(validate_scene(load_finger(PARAMS, sets=sets), "range"))
 
@@ -101,7 +101,8 @@ def test_range_rest_lengths_give_mechanostat_strains_at_rest_and_longest():
         return ev.elem_len.copy()
     rest = lengths(30, 15)
     longest = np.max([lengths(0, 0), lengths(50, 40), lengths(100, 80), rest], axis=0)
-    table = compile_scene(validate_scene(load_finger(PARAMS, sets=["rest_lengths.mode=extended"]), "table"))
+    table = compile_scene(validate_scene(load_finger(PARAMS, sets=["estimates=null", "rest_lengths.mode=extended"]),
+                                         "table"))
     checked = 0
     for e, name in enumerate(m.elem_names):
         if name == "fdp":
@@ -123,10 +124,11 @@ def test_rest_pose_rest_lengths_give_quarter_eps_star_at_the_rest_pose():
     from finger_sim.compile import compile_scene
     from finger_sim.simulate import Simulation
     from finger_sim.spec import validate_scene
-    sets = ["rest_lengths.mode=rest_pose", "pose.pip=30", "pose.dip=15"]
+    sets = ["estimates=null", "rest_lengths.mode=rest_pose", "pose.pip=30", "pose.dip=15"]
     m = compile_scene(validate_scene(load_finger(PARAMS, sets=sets), "rest"))
     s = Simulation(m)
-    ext = compile_scene(validate_scene(load_finger(PARAMS, sets=["rest_lengths.mode=extended", "pose.pip=0", "pose.dip=0"]), "ext"))
+    ext_sets = ["estimates=null", "rest_lengths.mode=extended", "pose.pip=0", "pose.dip=0"]
+    ext = compile_scene(validate_scene(load_finger(PARAMS, sets=ext_sets), "ext"))
     for e, name in enumerate(m.elem_names):
         strain = (s.ev.elem_len[e] - m.elem_l0[e]) / m.elem_l0[e]
         if name == "fdp":   # just taut at the posed start, shorter than in extension

@@ -253,3 +253,15 @@ def test_written_estimates_are_what_the_model_then_loads(tmp_path):
     assert (after["eps_star"], after["rest_length"], after["k"]) == (0.0123, 7.01, before["k"])
     edited = load_params(params, sets=["ligaments.pip.pcl_central.ulnar.eps_star=0.02"])
     assert edited["ligaments"]["pip"]["pcl_central"]["ulnar"]["eps_star"] == 0.02
+    assert load_params(params, sets=["estimates=null"])["ligaments"]["pip"]["pcl_central"]["ulnar"] == before
+
+
+def test_reference_angle_of_a_run_that_rests_just_past_it():
+    """Values "at PIP 30 deg" are interpolated where a run passes 30; a run whose lowest
+    angle is just above (a rest at 30.9) reads them there and says so; far off: nan."""
+    from finger_sim.protocols.common import reference_at
+    x = np.array([28.0, 29.0, 31.0, 40.0])
+    assert reference_at(x, 2 * x, 30.0) == (pytest.approx(60.0), 30.0)
+    x = np.array([30.9, 30.83, 31.5, 40.0])
+    assert reference_at(x, 2 * x, 30.0) == (pytest.approx(61.66), pytest.approx(30.83))
+    assert all(np.isnan(reference_at(x + 3.0, x, 30.0)))

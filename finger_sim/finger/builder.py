@@ -444,13 +444,14 @@ def load_params(path: str | Path, overlays=(), sets=()) -> dict:
     """The finger parameter mapping of `path` with overlay files and --set edits applied."""
     from .overlay import apply_edits, deep_merge
     data, _ = read_yaml(path)
-    est = data.get("estimates")
+    edited = apply_edits(data, overlays, sets)
+    est = edited.get("estimates")       # an edit may name another file, or none (null)
     if est:
         # the estimate-ligaments output (eps*, l0 per ligament), merged under any user edit
         f = Path(path).parent / est
         if f.exists():
-            data = deep_merge(data, read_yaml(f)[0])
-    return apply_edits(data, overlays, sets)
+            edited = apply_edits(deep_merge(data, read_yaml(f)[0]), overlays, sets)
+    return edited
 
 
 def load_finger(path: str | Path, overlays=(), sets=()) -> dict:

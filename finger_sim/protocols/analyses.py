@@ -28,7 +28,7 @@ from ..analysis import fha
 from ..analysis import fits
 from ..io import read_csv
 from ..spec import SpecError
-from .common import Context, interp_at, write_summary
+from .common import Context, interp_at, reference_at, write_summary
 from .figures import _plt, line_plot
 
 # MODEL.md section 7: joint thickness of the reference model (Armstrong & Chaffin X4)
@@ -670,9 +670,11 @@ def palmar_plate_protocol(ctx: Context) -> int:
         s["vp_pip_angle_slope_deg_per_deg"], s["vp_pip_angle_slope_r2"] = slope, r2
     except ValueError:
         pass
+    s["reference_pip_deg"] = _f(reference_at(x, x, 30.0)[1])     # where the "at PIP 30" values are read
     for a in (30.0, 60.0, 90.0):
-        s[f"vp_pip_angle_at_pip_{a:.0f}_deg"] = _f(interp_at(x, t["vp_pip_angle_deg"], a))
-        s[f"vp_pip_gap_at_pip_{a:.0f}_mm"] = _f(interp_at(x, t["vp_pip_gap_mm"], a))
+        at = (lambda y: reference_at(x, y, a)[0]) if a == 30.0 else (lambda y: interp_at(x, y, a))
+        s[f"vp_pip_angle_at_pip_{a:.0f}_deg"] = _f(at(t["vp_pip_angle_deg"]))
+        s[f"vp_pip_gap_at_pip_{a:.0f}_mm"] = _f(at(t["vp_pip_gap_mm"]))
         s[f"check_rein_total_at_pip_{a:.0f}_N"] = _f(interp_at(x, cr, a))
         if tendon is not None:
             s[f"fdp_on_plate_at_pip_{a:.0f}_N"] = _f(interp_at(x, t["fdp_on_plate_magnitude_N"], a))

@@ -192,5 +192,20 @@ def interp_at(x, y, x0):
     return float(y[k - 1] + a * (y[k] - y[k - 1]))
 
 
+def reference_at(x, y, x0, reach=2.0):
+    """(y at x = x0, the x it was read at) for a reference angle: interpolated where the run
+    passes x0; a run whose lowest x is above x0 by less than `reach` (a flexion from a rest
+    just past the reference angle: the estimated default rests at PIP 30.9) gives y at that
+    lowest sample and its x; otherwise (nan, nan)."""
+    v = interp_at(x, y, x0)
+    if np.isfinite(v):
+        return v, float(x0)
+    x = np.asarray(x)
+    k = int(np.nanargmin(x)) if len(x) else 0
+    if len(x) and x0 < x[k] <= x0 + reach:
+        return float(np.asarray(y)[k]), float(x[k])
+    return float("nan"), float("nan")
+
+
 def now() -> float:
     return time.perf_counter()

@@ -6,7 +6,8 @@ run:
     eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
 Iteration 0 runs the flexion from the assembled extended pose with every ligament a
 tension-only linear spring unstrained there (k = K / l0, the law's slope beyond its toe);
-each further iteration runs it (from the model's starting pose) with the
+each further iteration runs it (from start_pose, default PIP 26.2 / DIP 13.5 deg, below
+the resting angles) with the
 Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
 every ligament or max_iter is reached. K stays as given.
 The range of motion is full extension to full flexion: l_max is the longest of the run
@@ -38,6 +39,7 @@ from .common import Context, print_table, write_rows, write_summary
 from .flexion import run_flexion
 
 REST_DEG = {"pip": 30.0, "dip": 15.0}
+START_POSE = {"pip": 26.2, "dip": 13.5}
 
 
 def ligament_names(params: dict):
@@ -161,6 +163,9 @@ def protocol(ctx: Context) -> int:
     opts = ctx.protocol_options("estimate-ligaments")
     tol = float(opts.get("tol", 1e-3))
     max_iter = int(opts.get("max_iter", 8))
+    # the later runs start below the resting angles (the rest of the range-mode model), so
+    # the settling and the pull pass PIP 30 / DIP 15 whatever the current model rests at
+    start = {j: float(a) for j, a in (opts.get("start_pose") or START_POSE).items()}
     names = ligament_names(ctx.params)
     ref = {n: float(_entry(ctx.params, key)["eps_star"]) for n, key, _ in names}
     try:        # the table's values, not those of an earlier estimate the params loaded
@@ -175,7 +180,7 @@ def protocol(ctx: Context) -> int:
         _entry(params, key).pop("rest_length", None)    # iteration 0: lengths at the assembled pose
     # ... so iteration 0 starts there, unstrained, and flexes through the resting angles
     params["pose"] = {"pip": 0.0, "dip": 0.0}
-    history, prev, code, warn = [], None, 0, []
+    history, prev, code, warn, last = [], None, 0, [], "one iteration"
     converged = False
     for it in range(max_iter + 1):
         code, data, info, _ = run_flexion(ctx, out=ctx.out / f"iteration_{it}", params=params,
@@ -198,14 +203,19 @@ def protocol(ctx: Context) -> int:
                             "eps_star": e if e is not None else float("nan"),
                             "l0_mm": l0 if l0 is not None else float("nan")})
         if prev is not None:
-            change = max(max(abs(e - prev[n][2]) / max(abs(prev[n][2]), 1e-12),
-                             abs(l0 - prev[n][3]) / prev[n][3])
-                         for n, (_, _, e, l0) in est.items() if e is not None and prev[n][2] is not None)
-            print(f"iteration {it}: largest relative change of eps* or l0: {change:.2e}")
+            changes = {n: max(abs(e - prev[n][2]) / max(abs(prev[n][2]), 1e-12), abs(l0 - prev[n][3]) / prev[n][3])
+                       for n, (_, _, e, l0) in est.items() if e is not None and prev[n][2] is not None}
+            worst = max(changes, key=changes.get)
+            change = changes[worst]
+            above = sum(1 for c in changes.values() if c >= tol)
+            last = f"iteration {it}: largest relative change of eps* or l0: {change:.2e} ({worst}); " \
+                   f"{above} of {len(changes)} ligaments at or above {tol:g}"
+            print(last)
             if change < tol:
                 converged = True
         prev = est
         params = apply_estimates(ctx.params, names, est, linear=False)
+        params["pose"] = dict(start)
         if converged:
             break
     out = ctx.out
@@ -229,7 +239,7 @@ def protocol(ctx: Context) -> int:
     if not overlay["orl"]:
         overlay.pop("orl")
     text = ("# estimated by finger-sim --protocol estimate-ligaments (MODEL.md section 3)\n"
-            f"# converged: {converged} (tol {tol:g})\n" + yaml.safe_dump(overlay, sort_keys=False))
+            f"# converged: {converged} (tol {tol:g}); {last}\n" + yaml.safe_dump(overlay, sort_keys=False))
     (out / "estimated_ligaments.yaml").write_text(text)
     target = estimates_target(ctx, opts.get("write"))
     if target is not None:

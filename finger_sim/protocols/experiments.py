@@ -6,8 +6,8 @@ import copy
 
 import numpy as np
 
-from .common import (Context, flexion_settings, full_flexion_stop, interp_at, settled_stop, simulate, write_rows,
-                     write_summary)
+from .common import (Context, flexion_settings, full_flexion_stop, interp_at, reference_at, settled_stop, simulate,
+                     write_rows, write_summary)
 from .figures import line_plot
 from .flexion import run_flexion
 
@@ -194,8 +194,9 @@ def acl_length(ctx: Context) -> int:
     cont = L["ulnar"] + L["radial"] + float(ctx.protocol_options("acl-length").get("across_plate_mm", 13.0))
     s = {}
     for name, arr in (("ulnar", L["ulnar"]), ("radial", L["radial"]), ("continuous", cont)):
-        l30 = interp_at(pip, arr, 30.0)
+        l30, ref = reference_at(pip, arr, 30.0)
         s[f"{name}_length_at_30_mm"] = l30
+        s["reference_pip_deg"] = ref
         s[f"{name}_elongation_max_pct"] = float(100 * (np.max(arr) / l30 - 1)) if np.isfinite(l30) else None
         s[f"{name}_elongation_min_pct"] = float(100 * (np.min(arr) / l30 - 1)) if np.isfinite(l30) else None
     write_table(ctx.out / "acl_length.csv", {"pip_flexion_deg": pip, "acl_ulnar_mm": L["ulnar"],
