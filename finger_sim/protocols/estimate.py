@@ -12,7 +12,7 @@ Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative 
 every ligament or max_iter is reached. K stays as given.
 The range of motion is full extension to full flexion: l_max is the longest of the run
 (between samples at an interior peak, the parabola through the three around it) and of
-the lengths at the extended pose (iteration 0's first sample; the later runs start at
+the lengths at the extended pose (iteration 0's first sample; the later runs start near
 rest and would otherwise miss the ligaments that are longest in extension).
 Resting angles (documented choice): PIP 30 deg (MODEL.md section 7); DIP 15 deg (the
 resting DIP of a relaxed finger is about half the PIP's). PIP ligaments and the ORL are
@@ -195,7 +195,7 @@ def protocol(ctx: Context) -> int:
             code = 0
         if it == 0:
             # its first sample is the assembled extended pose: the range's other end, which
-            # the later runs (from the rest pose) do not pass
+            # the later runs (from start_pose) do not pass
             extended = {n: float(data[f"{n}_length_mm"][0]) for n, _, _ in names}
         est, warn = estimate_from_run(data, names, extended)
         for n, (lr, lm, e, l0) in est.items():
