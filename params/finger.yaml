@@ -50,9 +50,10 @@ rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
 # The simulated estimates (`--protocol estimate-ligaments`, MODEL.md sec. 3 on this model's
 # own flexion) replace the range mode's eps* and rest lengths while this file exists; an
 # explicit --set or overlay still wins. The shipped file is that protocol's output on the
-# default mesh; `--set protocols.estimate-ligaments.write=true` rewrites it. The rigid poses
-# put the PIP PCL central 0.15 mm longer at rest than the simulated joint, which seats the
-# middle phalanx deeper: with the range mode's l0 that segment is slack at rest.
+# default mesh; `--set protocols.estimate-ligaments.write=true` rewrites it, `--set
+# estimates=null` runs without it. Why: the rigid poses put the PIP PCL central 0.15 mm
+# longer at rest than the simulated joint, which seats the middle phalanx differently; with
+# the range mode's l0 that segment never carried force in a flexion (0.115 N at rest now).
 estimates: estimated_ligaments.yaml
 # Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.86, DIP
 # 13.59 deg, settled to 0.002 deg from here and from PIP 26.2); the FDP starts just taut there.
