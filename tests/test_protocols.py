@@ -265,3 +265,35 @@ def test_reference_angle_of_a_run_that_rests_just_past_it():
     x = np.array([30.9, 30.83, 31.5, 40.0])
     assert reference_at(x, 2 * x, 30.0) == (pytest.approx(61.66), pytest.approx(30.83))
     assert all(np.isnan(reference_at(x + 3.0, x, 30.0)))
+
+
+def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_path):
+    """Two short iterations on the coarse mesh: the table, csv and overlay are written, the
+    overlay lands where the params' estimates: key points (write=true) and the model then
+    loads it; every row obeys the mechanostat (strain eps*/4 at l_rest); the reference
+    column is the table's eps*, not an earlier estimate's."""
+    import shutil
+
+    from finger_sim.finger.builder import load_params
+    params = tmp_path / "finger.yaml"
+    shutil.copy(PARAMS, params)                 # no estimates file beside it: range mode
+    out = tmp_path / "est"
+    code = main(["run", str(params), "--protocol", "estimate-ligaments", "--out", str(out),
+                 "--set", f"meshes={coarse}", "--set", "protocols.estimate-ligaments.max_iter=1",
+                 "--set", "protocols.estimate-ligaments.write=true", "--set", "drive.ramp.start_time=0.05",
+                 "--t-end", "0.2", "-q"])
+    assert code == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["iterations"] == 2 and len(s["ligaments"]) == 22
+    import csv
+    with open(out / "estimation.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 44 and {r["iteration"] for r in rows} == {"0", "1"}
+    for name, r in s["ligaments"].items():
+        eps = r["eps_star_pct"] / 100.0
+        assert (r["l_rest_mm"] - r["l0_mm"]) / r["l0_mm"] == pytest.approx(eps / 4, rel=1e-6), name
+    assert s["ligaments"]["pip_pcl_dorsal_ulnar"]["reference_pct"] == pytest.approx(36.0)
+    written = tmp_path / "estimated_ligaments.yaml"
+    assert written.read_text() == (out / "estimated_ligaments.yaml").read_text()
+    loaded = load_params(params)["ligaments"]["pip"]["pcl_dorsal"]["ulnar"]
+    assert loaded["eps_star"] == pytest.approx(s["ligaments"]["pip_pcl_dorsal_ulnar"]["eps_star_pct"] / 100, rel=1e-5)
