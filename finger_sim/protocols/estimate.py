@@ -34,7 +34,7 @@ import numpy as np
 import yaml
 
 from ..forces.ligament import estimate_parameters
-from ..spec import SpecError, read_yaml
+from ..finger.builder import load_params
 from .common import Context, print_table, write_rows, write_summary
 from .flexion import run_flexion
 
@@ -54,15 +54,6 @@ def ligament_names(params: dict):
         if par is not None and par.get("enabled", True):
             out.append((f"orl_{s}", ("orl", s), "pip"))
     return out
-
-
-def _has(params, key):
-    d = params
-    for k in key:
-        if not isinstance(d, dict) or k not in d:
-            return False
-        d = d[k]
-    return isinstance(d, dict)
 
 
 def _entry(params, key):
@@ -167,13 +158,9 @@ def protocol(ctx: Context) -> int:
     # the settling and the pull pass PIP 30 / DIP 15 whatever the current model rests at
     start = {j: float(a) for j, a in (opts.get("start_pose") or START_POSE).items()}
     names = ligament_names(ctx.params)
-    ref = {n: float(_entry(ctx.params, key)["eps_star"]) for n, key, _ in names}
-    try:        # the table's values, not those of an earlier estimate the params loaded
-        raw = read_yaml(ctx.params_path)[0]
-        ref.update({n: float(_entry(raw, key)["eps_star"]) for n, key, _ in names
-                    if _has(raw, key) and "eps_star" in _entry(raw, key)})
-    except (OSError, SpecError):
-        pass
+    # the table's values (with the user's edits), not those of an earlier estimate
+    table = load_params(ctx.params_path, ctx.overlays, list(ctx.sets) + ["estimates=null"])
+    ref = {n: float(_entry(table, key)["eps_star"]) for n, key, _ in names}
     params = copy.deepcopy(ctx.params)
     for _, key, _ in names:
         _entry(params, key)["type"] = "spring"
@@ -244,8 +231,8 @@ def protocol(ctx: Context) -> int:
     target = estimates_target(ctx, opts.get("write"))
     if target is not None:
         target.write_text(text)
-        print(f"wrote {target}: {ctx.params_path} now uses these values (its `estimates:` key)"
-              if target == estimates_target(ctx, True) and ctx.params.get("estimates") else f"wrote {target}")
+        loaded = bool(ctx.params.get("estimates")) and target == estimates_target(ctx, True)
+        print(f"wrote {target}" + (f": {ctx.params_path} now uses these values (its `estimates:` key)" if loaded else ""))
     print_table(rows, ["ligament", "l_rest_mm", "l_max_mm", "eps_star_pct", "reference_pct", "l0_mm", "iterations"])
     for w_ in warn:
         print("warning:", w_)
