@@ -192,11 +192,10 @@ def acl_length(ctx: Context) -> int:
     L = acl_lengths(ctx, data)
     pip = data["pip_flexion_deg"]
     cont = L["ulnar"] + L["radial"] + float(ctx.protocol_options("acl-length").get("across_plate_mm", 13.0))
-    s = {}
+    s = {"reference_pip_deg": reference_at(pip, pip, 30.0)[1]}     # where the "at 30" lengths are read
     for name, arr in (("ulnar", L["ulnar"]), ("radial", L["radial"]), ("continuous", cont)):
-        l30, ref = reference_at(pip, arr, 30.0)
+        l30 = reference_at(pip, arr, 30.0)[0]
         s[f"{name}_length_at_30_mm"] = l30
-        s["reference_pip_deg"] = ref
         s[f"{name}_elongation_max_pct"] = float(100 * (np.max(arr) / l30 - 1)) if np.isfinite(l30) else None
         s[f"{name}_elongation_min_pct"] = float(100 * (np.min(arr) / l30 - 1)) if np.isfinite(l30) else None
     write_table(ctx.out / "acl_length.csv", {"pip_flexion_deg": pip, "acl_ulnar_mm": L["ulnar"],
