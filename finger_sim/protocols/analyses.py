@@ -672,12 +672,13 @@ def palmar_plate_protocol(ctx: Context) -> int:
         pass
     s["reference_pip_deg"] = _f(reference_at(x, x, 30.0)[1])     # where the "at PIP 30" values are read
     for a in (30.0, 60.0, 90.0):
-        at = (lambda y: reference_at(x, y, a)[0]) if a == 30.0 else (lambda y: interp_at(x, y, a))
+        def at(y):
+            return reference_at(x, y, a)[0] if a == 30.0 else interp_at(x, y, a)
         s[f"vp_pip_angle_at_pip_{a:.0f}_deg"] = _f(at(t["vp_pip_angle_deg"]))
         s[f"vp_pip_gap_at_pip_{a:.0f}_mm"] = _f(at(t["vp_pip_gap_mm"]))
-        s[f"check_rein_total_at_pip_{a:.0f}_N"] = _f(interp_at(x, cr, a))
+        s[f"check_rein_total_at_pip_{a:.0f}_N"] = _f(at(cr))
         if tendon is not None:
-            s[f"fdp_on_plate_at_pip_{a:.0f}_N"] = _f(interp_at(x, t["fdp_on_plate_magnitude_N"], a))
+            s[f"fdp_on_plate_at_pip_{a:.0f}_N"] = _f(at(t["fdp_on_plate_magnitude_N"]))
     line_plot(out / "palmar_plate_angle.png", [x], [t["vp_pip_angle_deg"]], [""], "PIP flexion (deg)",
               "VP_PIP angle (deg)", "Palmar plate angle")
     line_plot(out / "palmar_plate_gap.png", [x], [t["vp_pip_gap_mm"]], [""], "PIP flexion (deg)",
