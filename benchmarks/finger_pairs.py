@@ -6,13 +6,19 @@ full `dynamics.evaluate` both ways, and each pair's result (force, depth, volume
 change in results is visible.
 
     python benchmarks/finger_pairs.py [--state /tmp/finger_state.npz]
+    python benchmarks/finger_pairs.py --from out/flexion [--pip 45]
 
 --state: reuse the simulated pose from that file (written on the first run), which
 skips the ~15 s simulation and keeps the pose identical between runs.
+--from: the pose of a saved flexion run's sample nearest to PIP `--pip` deg (mid-flexion by
+default; bodies at rest there, v = w = 0).
+Each pair also gets the median of one python-fcl all-contacts collide() of its two meshes at
+the same pose, the yardstick of the speed issue (ours <= 1/20 of it).
 """
 import argparse
 import os
 
+import fcl
 import numpy as np
 
 from finger_sim.compile import compile_scene
@@ -26,11 +32,16 @@ from _timing import median_seconds
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--state", default=None)
+    ap.add_argument("--from", dest="run", default=None)
+    ap.add_argument("--pip", type=float, default=45.0)
     ap.add_argument("-n", type=int, default=200)
     args = ap.parse_args()
     m = compile_scene(validate_scene(load_finger("params/finger.yaml"), "finger"))
     s = Simulation(m)
-    if args.state and os.path.exists(args.state):
+    if args.run:
+        t, x, q = pose_from_run(m, args.run, args.pip)
+        v, w = np.zeros_like(x), np.zeros_like(x)
+    elif args.state and os.path.exists(args.state):
         d = np.load(args.state)
         t, x, q, v, w = float(d["t"]), d["x"], d["q"], d["v"], d["w"]
     else:
@@ -56,13 +67,55 @@ def main():
         total += us
         total_c += us_c
         npc, status, ftot, depth, vol, _ = call()
+        us_fcl = fcl_collide_us(m, p, x, ev.rot)
         assert call(caches[p]) == (npc, status, ftot, depth, vol, _)
-        print(f"{name:>24s}: {us:8.1f} us, cached {us_c:7.1f} us  pieces {npc} status {status}  "
+        print(f"{name:>24s}: {us:8.1f} us, cached {us_c:7.1f} us, fcl collide {us_fcl:8.1f} us "
+              f"(cached / fcl = {us_c / us_fcl:.2f})  pieces {npc} status {status}  "
               f"F = {ftot:.10g} N  depth = {depth:.10g} mm  V = {vol:.10g} mm^3")
     us = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays), args.n)
     us_c = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays, caches), args.n)
     print(f"{'sum of pairs':>24s}: {total:8.1f} us, cached {total_c:7.1f} us")
     print(f"{'evaluate':>24s}: {us:8.1f} us, cached {us_c:7.1f} us")
+
+
+def pose_from_run(m, run_dir, pip_deg):
+    """(t, COM positions, quaternions) of the saved run's sample nearest to PIP pip_deg."""
+    from finger_sim.io import read_csv
+    from finger_sim.quat import quat_to_mat
+    d = read_csv(os.path.join(run_dir, "timeseries.csv"))
+    k = int(np.argmin(np.abs(d["pip_flexion_deg"] - pip_deg)))
+    print(f"pose: {run_dir} sample {k}, t = {d['t_s'][k]:.4f} s, PIP {d['pip_flexion_deg'][k]:.1f} deg, "
+          f"DIP {d['dip_flexion_deg'][k]:.1f} deg")
+    x = np.zeros((m.nbody, 3))
+    q = np.zeros((m.nbody, 4))
+    q[:, 0] = 1.0
+    for b in range(1, m.nbody):
+        n = m.body_names[b]
+        qq = np.array([d[f"{n}_q{c}"][k] for c in "wxyz"])
+        q[b] = qq / np.linalg.norm(qq)
+        o = np.array([d[f"{n}_{c}_mm"][k] for c in "xyz"])
+        x[b] = o + quat_to_mat(q[b]) @ m.body_com[b]     # frame origin -> COM
+    return float(d["t_s"][k]), x, q
+
+
+def fcl_collide_us(m, p, x, rot, n=20):
+    """Median us of one python-fcl all-contacts collide() of pair p's meshes at this pose."""
+    objs = []
+    for b in (m.pair_b1[p], m.pair_b2[p]):
+        mesh = m.meshes[m.body_mesh[b]]
+        bvh = fcl.BVHModel()
+        bvh.beginModel(len(mesh.vert), len(mesh.face))
+        bvh.addSubModel(mesh.vert, mesh.face.astype(np.int32))
+        bvh.endModel()
+        # contact meshes are stored about the body's COM, as the contact kernels read them
+        objs.append(fcl.CollisionObject(bvh, fcl.Transform(rot[b], x[b])))
+    req = fcl.CollisionRequest(num_max_contacts=100000, enable_contact=True)
+
+    def collide():
+        res = fcl.CollisionResult()
+        fcl.collide(objs[0], objs[1], req, res)
+        return res
+    return 1e6 * median_seconds(collide, n)
 
 
 if __name__ == "__main__":

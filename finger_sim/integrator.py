@@ -24,6 +24,7 @@ builder scales its masses (mass_scale, params/finger.yaml) for quasi-static pull
 from __future__ import annotations
 
 import numpy as np
+from numba import njit
 
 from .dynamics import Evaluation, contact_caches, evaluate
 from .jacobian import JacobianAssembler, contact_stiffness
@@ -31,6 +32,35 @@ from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
 
 MAX_MOVE = 0.01  # mm or rad per Newton update: a fraction of typical contact depths
+
+
+@njit(cache=True)
+def trial_state(free, theta, dt, u_new, x, q, v, w, x1, q1, v1, w1):
+    """x1, q1, v1, w1 (copies of the start state) <- the end of a step with new velocities
+    u_new (6 per free body: v mm/s, w rad/s); u_bar = (1 - theta) u_n + theta u_new."""
+    for k in range(free.shape[0]):
+        b = free[k]
+        vn = u_new[6 * k:6 * k + 3]
+        wn = u_new[6 * k + 3:6 * k + 6]
+        x1[b] = x[b] + dt * ((1 - theta) * v[b] + theta * vn)
+        q1[b] = quat_normalize(quat_mul(quat_from_rotvec(dt * ((1 - theta) * w[b] + theta * wn)), q[b]))
+        v1[b] = vn
+        w1[b] = wn
+
+
+@njit(cache=True)
+def momentum_residual(free, mass, inertia, theta, dt, q, v, w, q1, v1, w1, f0, tau0, f1, tau1, r):
+    """r (6 per free body) <- the step's momentum balance / dt: N, and N mm for the world
+    angular momentum I_w(q) w, which a torque-free body keeps exactly."""
+    for k in range(free.shape[0]):
+        b = free[k]
+        R0 = quat_to_mat(q[b])
+        R1 = quat_to_mat(q1[b])
+        L0 = R0 @ (inertia[b] @ (R0.T @ w[b]))
+        L1 = R1 @ (inertia[b] @ (R1.T @ w1[b]))
+        for i in range(3):
+            r[6 * k + i] = mass[b] * (v1[b, i] - v[b, i]) / dt - ((1 - theta) * f0[b, i] + theta * f1[b, i])
+            r[6 * k + 3 + i] = (L1[i] - L0[i]) / dt - ((1 - theta) * tau0[b, i] + theta * tau1[b, i])
 
 
 class StepFailed(Exception):
@@ -50,6 +80,7 @@ class Integrator:
         self.res_tol = float(cfg.get("residual_tol", 0.0))
         self.jacobian_kind = cfg.get("jacobian", "analytic")
         self.free = model.free_bodies
+        self.free_arr = np.asarray(self.free, np.int64)
         self.ndof = 6 * len(self.free)
         self.assembler = JacobianAssembler(model, self.free)
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
@@ -76,23 +107,11 @@ class Integrator:
         self.n_eval += 1
         return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_arrays, self.caches)
 
-    def world_inertia(self, q, b):
-        R = quat_to_mat(q[b])
-        return R @ self.m.body_inertia[b] @ R.T
-
     def _trial(self, state, dt, u_new):
         """Positions and velocities at the end of the step for new velocities u_new."""
         x, q, v, w = state
-        th = self.theta
         x1, q1, v1, w1 = x.copy(), q.copy(), v.copy(), w.copy()
-        for k, b in enumerate(self.free):
-            vn, wn = u_new[6 * k:6 * k + 3], u_new[6 * k + 3:6 * k + 6]
-            vb = (1 - th) * v[b] + th * vn
-            wb = (1 - th) * w[b] + th * wn
-            x1[b] = x[b] + dt * vb
-            q1[b] = quat_normalize(quat_mul(quat_from_rotvec(dt * wb), q[b]))
-            v1[b] = vn
-            w1[b] = wn
+        trial_state(self.free_arr, self.theta, dt, u_new, x, q, v, w, x1, q1, v1, w1)
         return x1, q1, v1, w1
 
     def residual(self, t, state, dt, u_new, F_old, ev):
@@ -100,14 +119,9 @@ class Integrator:
         x, q, v, w = state
         x1, q1, v1, w1 = self._trial(state, dt, u_new)
         self.evaluate(t + dt, x1, q1, v1, w1, ev)
-        th = self.theta
         r = np.empty(self.ndof)
-        for k, b in enumerate(self.free):
-            m = self.m.body_mass[b]
-            r[6 * k:6 * k + 3] = m * (v1[b] - v[b]) / dt - ((1 - th) * F_old[0][b] + th * ev.f[b])
-            L1 = self.world_inertia(q1, b) @ w1[b]
-            L0 = self.world_inertia(q, b) @ w[b]
-            r[6 * k + 3:6 * k + 6] = (L1 - L0) / dt - ((1 - th) * F_old[1][b] + th * ev.tau[b])
+        momentum_residual(self.free_arr, self.m.body_mass, self.m.body_inertia, self.theta, dt,
+                          q, v, w, q1, v1, w1, F_old[0], F_old[1], ev.f, ev.tau, r)
         return r, (x1, q1, v1, w1)
 
     def jacobian(self, t, state, dt, u, F_old, r0):
@@ -170,8 +184,11 @@ class Integrator:
             # so the last digits of velocity can keep flipping while the pose is fixed
             move = self.theta * dt * np.abs(du)
             done = bool(np.all(np.abs(du) <= self.tol * u_scale) or np.all(move <= self.pos_tol))
-            if self.res_tol > 0.0 and rn <= self.res_tol:
-                return new, it      # at the force noise floor: nothing left to resolve
+            if done or (self.res_tol > 0.0 and rn <= self.res_tol):
+                # the update left is below the tolerance (or the force is at its noise
+                # floor): keep the current iterate, whose loads self.ev holds, rather than
+                # pay one more evaluation for a change the tolerance calls negligible
+                return new, it
             # trust region: one Newton update moves no body more than MAX_MOVE mm / rad
             worst = max(move.max() / MAX_MOVE, 1e-300)
             if worst > 1.0:
@@ -182,7 +199,7 @@ class Integrator:
             for _ in range(4):
                 r_try, new_try = self.residual(t, state, dt, u + du, F_old, self.ev)
                 rn_try = float(np.abs(r_try).max()) if np.all(np.isfinite(r_try)) else np.inf
-                if done or rn_try < rn:
+                if rn_try < rn:
                     break
                 du = 0.5 * du
                 move = 0.5 * move
@@ -192,8 +209,6 @@ class Integrator:
                 break
             if rn < best[1]:
                 best = (new, rn)
-            if done:
-                return new, it
             if it == 4 and not fresh:
                 # slow convergence with an old Jacobian: refresh once
                 self.J = self.jacobian(t, state, dt, u, F_old, r)

@@ -123,7 +123,7 @@ class Simulation:
                     self.forced += 1
                 else:
                     self.rejected += 1
-                    dt = h / 4
+                    dt = h / cfg["retry_shrink"]
                     if dt < cfg["dt_min"]:
                         worst = int(np.argmax(self.ev.pair_depth)) if len(self.m.pair_names) else -1
                         pair = self.m.pair_names[worst] if worst >= 0 else None
@@ -147,7 +147,7 @@ class Simulation:
             self.steps += 1
             self._F = (self.ev.f.copy(), self.ev.tau.copy())
             self.check()
-            if iters <= 6 and h == dt:
+            if iters <= cfg["grow_newton"] and h == dt:
                 dt = min(dt * 1.5, cfg["dt_max"])
         self._dt = dt
 

@@ -289,7 +289,7 @@ LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "t
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
-                   "drag", "residual_tol", "cache_margin"}
+                   "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -463,6 +463,11 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         "max_depth_step": c.number(integ, "max_depth_step", "integrator", default=0.02, positive=True),
         "max_newton": c.number(integ, "max_newton", "integrator", default=10, positive=True,
                                integer=True, max_value=1000),
+        # a step that converged in at most this many Newton iterations lets dt grow by 1.5
+        "grow_newton": c.number(integ, "grow_newton", "integrator", default=6, positive=True,
+                                integer=True, max_value=1000),
+        # a failed step is retried at dt / retry_shrink
+        "retry_shrink": c.number(integ, "retry_shrink", "integrator", default=4.0, min_value=1.01),
     }
     ig = out["integrator"]
     th = ig["theta"]

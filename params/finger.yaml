@@ -17,8 +17,14 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # one pair's own values: --set contact.pairs.vp_dip.stiffness=500 (pairs pip, dip, vp_pip, vp_dip;
 # enabled: false removes that pair)
 # position_tol: Newton stops once its update moves every body < 2e-5 mm / rad (0.02 N at K = 1000
-# N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6)
-integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5}
+# N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6).
+# max_newton 4, grow_newton 3: on the faceted force a step that needs more than 4 iterations
+# rarely converges, so it is cut short and retried at dt / 4, and dt grows only after a step
+# that took <= 3; with cache_margin 0.01 mm (each pair re-descends its trees once it moved
+# 0.01 mm; 0.05 mm kept 3-5x more candidate triangle pairs to test) the flexion takes 39k
+# force evaluations instead of 67k and 133 s instead of 185 s (benchmarks/flexion.py), same curves
+integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
+             max_newton: 4, grow_newton: 3, cache_margin: 0.01}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver

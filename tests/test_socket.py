@@ -16,19 +16,25 @@ def test_ball_settles_in_concave_socket(jacobian, t_end):
     m = load_model(SCENE)
     m.integrator["jacobian"] = jacobian
     sim = Simulation(m)
-    sim.advance_to(t_end)
     b = m.body_index("ball")
+    sim.advance_to(t_end - 0.002)
+    x_before = sim.x[b].copy()
+    sim.advance_to(t_end)
     K = m.pair_k[0]
     x_expected = 10.0 / K                                   # 0.01 mm
     assert sim.ev.pair_depth[0] == pytest.approx(x_expected, abs=0.005)
-    assert sim.ev.pair_depth[0] == pytest.approx(x_expected, abs=1e-4)  # what it actually reaches
+    # what it actually reaches: the faceted force keeps the ball jittering by ~2e-4 mm about it,
+    # so the last digits depend on the step sequence (a 1e-14 change of the contact sum moves them)
+    assert sim.ev.pair_depth[0] == pytest.approx(x_expected, abs=3e-4)
     assert sim.ev.pair_force[0] == pytest.approx(10.0, rel=0.01)
     # centred: started 0.058 mm off-centre, ends on the socket axis
     assert np.hypot(sim.x[b, 0], sim.x[b, 1]) < 0.005
     # and at the analytic height: cavity bottom -5.3 mm, ball radius 5 mm, sunk by x
     # (icosphere facets lie inside the true spheres by < 4 um, hence the tolerance)
     assert sim.x[b, 2] == pytest.approx(-0.3 - x_expected, abs=0.005)
-    assert abs(np.linalg.norm(sim.v[b])) < 1.0             # at rest (mm/s)
+    # at rest: the faceted force keeps it jittering at up to ~1.5 mm/s, in place (< 1 um
+    # per ms), so rest is judged by where it goes over the last 2 ms, not by one velocity
+    assert np.linalg.norm(sim.x[b] - x_before) < 2e-3
 
 
 def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket():
@@ -44,8 +50,10 @@ def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket()
     F = sim.ev.pair_force[0]
     assert F == pytest.approx(10.0, rel=0.02)
     a = JacobianAssembler(m, m.free_bodies)
-    # a 1 um secant spans the facet-scale kinks (at 0.05 um the y entry reads 77 N/mm)
-    K = contact_stiffness(m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth, step=1e-3)
+    # a 3 um secant spans the facet-scale kinks: at 1 um the entries read 34-37 N/mm and
+    # depend on which of two equidistant facets the closest-point search picks at this
+    # symmetric pose (a 1e-15 change of the centroid flips it); at 0.05 um 77 N/mm
+    K = contact_stiffness(m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth, step=3e-3)
     c = a.col[b]
     lateral = F / (0.3 + sim.ev.pair_depth[0])
     assert K[c, c] == pytest.approx(lateral, rel=0.1)

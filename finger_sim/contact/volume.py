@@ -199,7 +199,7 @@ def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return 1.0 - v - w, v, w
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _find(parent, i):
     while parent[i] != i:
         parent[i] = parent[parent[i]]
@@ -207,7 +207,7 @@ def _find(parent, i):
     return i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _union(parent, i, j):
     ri = _find(parent, i)
     rj = _find(parent, j)
@@ -218,7 +218,7 @@ def _union(parent, i, j):
             parent[ri] = rj
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _record(mesh, pi, qi, nv, s, leaving):
     """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
@@ -229,7 +229,7 @@ def _record(mesh, pi, qi, nv, s, leaving):
     return key, sl, 1 if ex else 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _has_key(sorted_keys, key):
     i = np.searchsorted(sorted_keys, key)
     return i < sorted_keys.shape[0] and sorted_keys[i] == key
@@ -310,13 +310,14 @@ def _flood_inside(state, vv_adr, vv_idx, limit, seeds, nseed, queue):
     return nq
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
             gu, gv, du, dv, n, hit_cnt, hit_z, hit_s, hit_m):
     """Add this triangle's crossings to the columns whose centres it covers (top-left rule).
-    Each row tests only the cells of its span (the edge functions are linear along the row,
+    Each row visits only the cells of its span (the edge functions are linear along the row,
     widened by one cell for rounding), not the whole bounding box: a large triangle over
-    a small patch grid costs its covered cells."""
+    a small patch grid costs its covered cells. Only the two cells at each end of a span take
+    the exact edge tests; z comes from the triangle's plane."""
     area = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
     if area == 0.0:
         return 0
@@ -336,39 +337,57 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
     tl0 = (v1 - v0 > 0.0) or (v1 == v0 and u1 < u0)
     tl1 = (v2 - v1 > 0.0) or (v2 == v1 and u2 < u1)
     tl2 = (v0 - v2 > 0.0) or (v0 == v2 and u0 < u2)
+    # the triangle's plane z = z0 + zu (u - u0) + zv (v - v0): one multiply-add per cell
+    zu = -((v2 - v1) * z0 + (v0 - v2) * z1 + (v1 - v0) * z2) / area
+    zv = ((u2 - u1) * z0 + (u0 - u2) * z1 + (u1 - u0) * z2) / area
+    # along a row pu, edge k bounds pv at the edge's own v(pu): below it (lo) if the
+    # edge runs towards +u, above it (hi) if towards -u; an edge along v bounds no row
+    # inside the triangle's u range
+    b0 = u2 - u1
+    b1 = u0 - u2
+    b2 = u1 - u0
+    s0 = (v2 - v1) / b0 if b0 != 0.0 else 0.0
+    s1 = (v0 - v2) / b1 if b1 != 0.0 else 0.0
+    s2 = (v1 - v0) / b2 if b2 != 0.0 else 0.0
     for i in range(i0, i1 + 1):
         pu = gu + (i + 0.5) * du
-        # along the row, edge function k is a_k + b_k pv >= 0: a half-line of pv each
         lo = -1e300
         hi = 1e300
-        for k in range(3):
-            if k == 0:
-                b = u2 - u1
-                a = -b * v1 - (v2 - v1) * (pu - u1)
-            elif k == 1:
-                b = u0 - u2
-                a = -b * v2 - (v0 - v2) * (pu - u2)
-            else:
-                b = u1 - u0
-                a = -b * v0 - (v1 - v0) * (pu - u0)
-            if b > 0.0:
-                lo = max(lo, -a / b)
-            elif b < 0.0:
-                hi = min(hi, -a / b)
+        if b0 > 0.0:
+            lo = max(lo, v1 + s0 * (pu - u1))
+        elif b0 < 0.0:
+            hi = min(hi, v1 + s0 * (pu - u1))
+        if b1 > 0.0:
+            lo = max(lo, v2 + s1 * (pu - u2))
+        elif b1 < 0.0:
+            hi = min(hi, v2 + s1 * (pu - u2))
+        if b2 > 0.0:
+            lo = max(lo, v0 + s2 * (pu - u0))
+        elif b2 < 0.0:
+            hi = min(hi, v0 + s2 * (pu - u0))
         if lo > hi + 2.0 * dv:
             continue
         fl = max(float(j0), min(float(j1 + 1), math.floor((lo - gv) / dv - 0.5)))
         fh = min(float(j1), max(float(j0 - 1), math.ceil((hi - gv) / dv - 0.5)))
-        for j in range(int(fl), int(fh) + 1):
+        jl = int(fl)
+        jh = int(fh)
+        # a row exactly on an edge along v: its cells are owned by one of the two
+        # triangles sharing that edge (top-left rule), so every cell takes the tests
+        edge_row = (b0 == 0.0 and pu == u1) or (b1 == 0.0 and pu == u2) or (b2 == 0.0 and pu == u0)
+        zr = z0 + zu * (pu - u0)
+        for j in range(jl, jh + 1):
             pv = gv + (j + 0.5) * dv
-            w0 = (u2 - u1) * (pv - v1) - (v2 - v1) * (pu - u1)   # opposite vertex 0
-            w1 = (u0 - u2) * (pv - v2) - (v0 - v2) * (pu - u2)   # opposite vertex 1
-            w2 = (u1 - u0) * (pv - v0) - (v1 - v0) * (pu - u0)   # opposite vertex 2
-            if w0 < 0.0 or w1 < 0.0 or w2 < 0.0:
-                continue
-            if (w0 == 0.0 and not tl1) or (w1 == 0.0 and not tl2) or (w2 == 0.0 and not tl0):
-                continue
-            z = (w0 * z0 + w1 * z1 + w2 * z2) / area
+            # cells two or more inside the row's span are inside the triangle: only the
+            # two cells at each end (the span's rounding) take the exact edge tests
+            if edge_row or j <= jl + 1 or j >= jh - 1:
+                w0 = (u2 - u1) * (pv - v1) - (v2 - v1) * (pu - u1)   # opposite vertex 0
+                w1 = (u0 - u2) * (pv - v2) - (v0 - v2) * (pu - u2)   # opposite vertex 1
+                w2 = (u1 - u0) * (pv - v0) - (v1 - v0) * (pu - u0)   # opposite vertex 2
+                if w0 < 0.0 or w1 < 0.0 or w2 < 0.0:
+                    continue
+                if (w0 == 0.0 and not tl1) or (w1 == 0.0 and not tl2) or (w2 == 0.0 and not tl0):
+                    continue
+            z = zr + zv * (pv - v0)
             cell = i * n + j
             c = hit_cnt[cell]
             if c >= hit_z.shape[1]:
