@@ -59,3 +59,18 @@ def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket()
     assert K[c, c] == pytest.approx(lateral, rel=0.1)
     assert K[c + 1, c + 1] == pytest.approx(lateral, rel=0.1)
     assert K[c + 2, c + 2] == pytest.approx(m.pair_k[0], rel=0.05)
+
+
+def test_loads_held_after_each_step_are_those_of_the_state_it_returns():
+    """A converged Newton step keeps its current iterate (no extra evaluation for the
+    negligible last update): the forces it reports must be the forces at that state."""
+    m = load_model(SCENE)
+    sim = Simulation(m)
+    b = m.body_index("ball")
+    for t in (0.002, 0.004, 0.006):
+        sim.advance_to(t)
+        f, tau, depth = sim.ev.f[b].copy(), sim.ev.tau[b].copy(), sim.ev.pair_depth[0]
+        ev = sim.integ.evaluate(sim.t, sim.x, sim.q, sim.v, sim.w, sim.integ._ev_trial)
+        np.testing.assert_allclose(ev.f[b], f, rtol=1e-9, atol=1e-9)
+        np.testing.assert_allclose(ev.tau[b], tau, rtol=1e-9, atol=1e-9)
+        assert ev.pair_depth[0] == depth

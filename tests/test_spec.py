@@ -222,6 +222,8 @@ CATALOGUE = [
     ("negative-dt", setp("integrator.dt", -1e-3), "integrator.dt", "positive"),
     ("dt-min-above-dt-max", setp("integrator.dt_min", 1.0), "integrator.dt_min", "dt_min <= dt_max"),
     ("unknown-integrator-key", setp("integrator.step", 1e-3), "integrator.step", "allowed"),
+    ("retry-shrink-below-one", setp("integrator.retry_shrink", 1.0), "integrator.retry_shrink", ">= 1.01"),
+    ("grow-newton-fraction", setp("integrator.grow_newton", 2.5), "integrator.grow_newton", "integer"),
     ("integrator-is-a-list", setp("integrator", [1, 2]), "integrator", "mapping"),
     ("zero-penetration-limit", setp("limits.max_penetration", 0), "limits.max_penetration", "positive"),
     ("gravity-two-numbers", setp("gravity", [0, -9810]), "gravity", "3"),
