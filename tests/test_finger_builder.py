@@ -75,6 +75,20 @@ def test_bones_start_seated_without_overlap(model, extended):
     assert np.all(np.abs(sim.ev.elem_tension) < 1e-12)   # rest lengths = the assembled lengths
 
 
+def test_a_plate_grazing_its_head_in_deep_flexion_is_seated_where_contact_reads_it():
+    """Welded at PIP 90 deg, the first angle where the PIP plate clears the PP head by CSG
+    leaves its conforming face lying on the head: the contact kernel found 237 crossing
+    triangle pairs with no volume there and its inside flood leaked (the force-hold variant
+    stopped at t = 0). Such a seat is pressed a few um into the head instead."""
+    from finger_sim.simulate import Simulation
+    m = compile_scene(validate_scene(load_finger(FINGER, sets=["welds.pip.angle=90"]), str(FINGER)))
+    sim = Simulation(m)                       # raises SimulationDiverged on a leaked flood
+    p = m.pair_names.index("vp_pip")
+    assert sim.ev.pair_status[p] == 0
+    assert 0.0 < sim.ev.pair_depth[p] < 0.02
+    assert 0.0 < sim.ev.pair_volume[p] < 2e-3
+
+
 def test_unknown_landmark_is_a_clear_error(tmp_path):
     data, _ = read_yaml(FINGER)
     data["meshes"] = str(FINGER.parent.parent / "meshes")

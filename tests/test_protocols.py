@@ -168,6 +168,18 @@ def test_force_hold_holds_the_commanded_tension_and_the_welded_angle(coarse, tmp
     assert set(s) == {"F1.5N_free", "F1.5N_dip30"} and s["F1.5N_free"]["settled"] is False
 
 
+def test_a_variant_that_stops_before_its_first_sample_is_reported_and_the_others_run(coarse, tmp_path):
+    """A penetration limit the DIP-90 deg weld's seated plate already exceeds at t = 0 stops
+    that variant before any sample: the protocol says why, keeps going, exits non-zero."""
+    code = main(["run", PARAMS, "--protocol", "force-hold", "--out", str(tmp_path), "--set", f"meshes={coarse}",
+                 "--set", "protocols.force-hold.forces=[1.5]", "--set", "limits.max_penetration=1e-4",
+                 "--set", "protocols.force-hold.holds=[{joint: dip, angle: 90}, null]", "--t-end", "0.02", "-q"])
+    assert code != 0
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert "penetration" in s["F1.5N_dip90"]["failed"]
+    assert "F1.5N_free" in s
+
+
 def _fake_sim(tension, excursion, pip, dip, slide_mm=0.0):
     """The pieces of a Simulation that full_flexion_stop reads: MP and DP turned about -z
     through the joint axes at x = 0 (PIP) and x = 20 mm (DIP); MP then moved slide_mm along y."""

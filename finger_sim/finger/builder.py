@@ -263,6 +263,38 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
     def overlap(k):
         return (head ^ body.transform(turned(k)[2])).volume()
 
+    def grazing(k):
+        """The contact kernel finds surface crossings where CSG finds no volume: the plate's
+        conforming face lies on the head (deep flexion). Its inside flood can leak there."""
+        from ..contact import _as_contact_mesh
+        from ..contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
+        Rk, tk, _ = turned(k)
+        Rh, th = T[head_body]
+        pa = _as_contact_mesh(trimesh.load(bodies[plate]["mesh"]["file"]), plate)
+        pb = _as_contact_mesh(trimesh.load(bodies[head_body]["mesh"]["file"]), head_body)
+        ta = Rk @ np.array(bodies[plate]["position"], float) + tk
+        tb = Rh @ np.array(bodies[head_body]["position"], float) + th
+        diag = np.zeros(8, np.int64)
+        overlap_pieces(pa.arrays(), pb.arrays(), np.ascontiguousarray(Rk.T @ Rh),
+                       np.ascontiguousarray(Rk.T @ (tb - ta)), 16, np.zeros((MAX_PIECES, PIECE_COLS)),
+                       diag, 0, *new_leaf_cache())
+        return diag[2] > 0
+
+    def seat(j):
+        """The first clear half-degree j; a grazing seat is pressed into the head instead, by
+        the fraction of the last half-degree that gives an overlap of 1e-4 to 1e-3 mm^3 (a
+        few um deep), which the contact resolves in its first steps."""
+        if j == 0 or not grazing(j):
+            return turned(j)[:2]
+        lo, hi = j - 1.0, float(j)              # overlap at lo, clear at hi
+        for _ in range(30):
+            mid = 0.5 * (lo + hi)
+            v = overlap(mid)
+            if 1e-4 <= v <= 1e-3:
+                return turned(mid)[:2]
+            lo, hi = (mid, hi) if v > 1e-3 else (lo, mid)
+        return turned(lo)[:2]
+
     # 2-deg steps to the first clear angle, then the first clear half-degree before it;
     # beyond the joint's range no angle clears: the least overlap then
     least = (np.inf, 0)
@@ -271,8 +303,8 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
         if v <= 1e-6:
             for j in range(max(0, k - 3), k):
                 if overlap(j) <= 1e-6:
-                    return turned(j)[:2]
-            return turned(k)[:2]
+                    return seat(j)
+            return seat(k)
         least = min(least, (v, k))
     return turned(least[1])[:2]
 

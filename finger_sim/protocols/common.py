@@ -51,8 +51,20 @@ def simulate(ctx: Context, params: dict, out: Path, t_end: float, stop=None, inf
     code, info, sim = run_to_dir(model, out, t_end, base, [str(ctx.params_path)] + ctx.overlays + meshes,
                                  quiet=ctx.quiet, extra=FingerMeasures(model), stop=stop)
     (out / "params_used.yaml").write_text(_yaml_dump(params))
+    if code and info.get("samples", 1) == 0:
+        # stopped before its first sample (run.json and the message say why): no columns,
+        # so a protocol of several variants reports this one as failed and goes on
+        return code, NoSamples(), info, model
     data = read_csv(out / "timeseries.csv")
     return code, data, info, model
+
+
+class NoSamples(dict):
+    """The data of a run that kept no sample: every column is empty."""
+
+    def __missing__(self, key):
+        import numpy as np
+        return np.array([])
 
 
 def _yaml_dump(d) -> str:

@@ -43,7 +43,7 @@ def force_hold(ctx: Context) -> int:
     forces = [float(f) for f in opts.get("forces", [2.0, 13.2])]
     holds = opts.get("holds", [None, {"joint": "dip", "angle": 90.0}, {"joint": "pip", "angle": 90.0}])
     t_end = ctx.t_end or float(opts.get("t_end", 2.0))
-    rows, code = [], 0
+    rows, code, failed = [], 0, {}
     for F in forces:
         for hold in holds:
             tag = f"F{F:g}N" + (f"_{hold['joint']}{hold['angle']:g}" if hold else "_free")
@@ -59,9 +59,13 @@ def force_hold(ctx: Context) -> int:
                              "settled": bool(info.get("stopped"))})
                 print(f"{tag}: PIP {rows[-1]['pip_deg']:.1f} deg, DIP {rows[-1]['dip_deg']:.1f} deg"
                       f"{'' if rows[-1]['settled'] else ' (not settled by t_end)'}")
+            else:       # stopped before its first sample: say so, run the other variants
+                failed[tag] = info.get("error", "no samples")
+                print(f"{tag}: failed: {failed[tag]}")
     write_rows(ctx.out / "force_hold.csv", rows)
-    write_summary(ctx.out, {r["variant"]: {"pip_deg": r["pip_deg"], "dip_deg": r["dip_deg"],
-                                           "settled": r["settled"]} for r in rows})
+    write_summary(ctx.out, {**{r["variant"]: {"pip_deg": r["pip_deg"], "dip_deg": r["dip_deg"],
+                                              "settled": r["settled"]} for r in rows},
+                            **{tag: {"failed": err} for tag, err in failed.items()}})
     return code
 
 
