@@ -63,7 +63,6 @@ class NoSamples(dict):
     """The data of a run that kept no sample: every column is empty."""
 
     def __missing__(self, key):
-        import numpy as np
         return np.array([])
 
 
