@@ -199,7 +199,7 @@ def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return 1.0 - v - w, v, w
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _find(parent, i):
     while parent[i] != i:
         parent[i] = parent[parent[i]]
@@ -207,7 +207,7 @@ def _find(parent, i):
     return i
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _union(parent, i, j):
     ri = _find(parent, i)
     rj = _find(parent, j)
@@ -218,7 +218,7 @@ def _union(parent, i, j):
             parent[ri] = rj
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _record(mesh, pi, qi, nv, s, leaving):
     """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
@@ -229,7 +229,7 @@ def _record(mesh, pi, qi, nv, s, leaving):
     return key, sl, 1 if ex else 0
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _has_key(sorted_keys, key):
     i = np.searchsorted(sorted_keys, key)
     return i < sorted_keys.shape[0] and sorted_keys[i] == key
