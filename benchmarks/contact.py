@@ -11,7 +11,7 @@ import numpy as np
 import trimesh
 
 from finger_sim.compile import primitive_mesh
-from finger_sim.contact.geometry import ContactMesh
+from finger_sim.contact.geometry import ContactMesh, fcl_bvh
 from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
 from _timing import median_seconds
 
@@ -39,14 +39,8 @@ def main():
         print(f"overlap {overlap:.2f} mm: {us:9.1f} us per evaluation ({us_c:7.1f} us with the descent cache reused), "
               f"V = {out[0, 0]:.5f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, "
               f"leaf pairs {diag[1]}, local tris {diag[6]}")
-    ma = fcl.BVHModel()
-    ma.beginModel(len(ball.vertices), len(ball.faces))
-    ma.addSubModel(ball.vertices, ball.faces)
-    ma.endModel()
-    mb = fcl.BVHModel()
-    mb.beginModel(len(sock.vertices), len(sock.faces))
-    mb.addSubModel(sock.vertices, sock.faces)
-    mb.endModel()
+    ma = fcl_bvh(ball.vertices, ball.faces)
+    mb = fcl_bvh(sock.vertices, sock.faces)
     oa = fcl.CollisionObject(ma, fcl.Transform(np.eye(3), [0, 0, -0.35]))
     ob = fcl.CollisionObject(mb, fcl.Transform())
     req = fcl.CollisionRequest(num_max_contacts=100000, enable_contact=True)

@@ -22,6 +22,7 @@ import fcl
 import numpy as np
 
 from finger_sim.compile import compile_scene
+from finger_sim.contact.geometry import fcl_bvh
 from finger_sim.dynamics import contact_caches, evaluate, pair_loads
 from finger_sim.finger.builder import load_finger
 from finger_sim.simulate import Simulation
@@ -103,12 +104,8 @@ def fcl_collide_us(m, p, x, rot, n=20):
     objs = []
     for b in (m.pair_b1[p], m.pair_b2[p]):
         mesh = m.meshes[m.body_mesh[b]]
-        bvh = fcl.BVHModel()
-        bvh.beginModel(len(mesh.vert), len(mesh.face))
-        bvh.addSubModel(mesh.vert, mesh.face.astype(np.int32))
-        bvh.endModel()
         # contact meshes are stored about the body's COM, as the contact kernels read them
-        objs.append(fcl.CollisionObject(bvh, fcl.Transform(rot[b], x[b])))
+        objs.append(fcl.CollisionObject(fcl_bvh(mesh.vert, mesh.face), fcl.Transform(rot[b], x[b])))
     req = fcl.CollisionRequest(num_max_contacts=100000, enable_contact=True)
 
     def collide():

@@ -197,3 +197,13 @@ class ContactMesh:
 
     def arrays(self) -> tuple:
         return tuple(getattr(self, f) for f in MESH_FIELDS)
+
+
+def fcl_bvh(vertices, faces):
+    """python-fcl BVHModel of a triangle mesh (the yardstick collide, surface distances)."""
+    import fcl
+    bvh = fcl.BVHModel()
+    bvh.beginModel(len(vertices), len(faces))
+    bvh.addSubModel(vertices, faces)
+    bvh.endModel()
+    return bvh

@@ -231,6 +231,20 @@ def _solid(path):
     return _SOLIDS[key]
 
 
+_CONTACT_MESHES: dict = {}
+
+
+def _contact_mesh(path):
+    """ContactMesh of a mesh file, built once per path and process."""
+    import trimesh
+    from ..contact.geometry import ContactMesh
+    key = str(path)
+    if key not in _CONTACT_MESHES:
+        m = trimesh.load(path)
+        _CONTACT_MESHES[key] = ContactMesh(m.vertices, m.faces, name=key)
+    return _CONTACT_MESHES[key]
+
+
 _SEATS: dict = {}      # seated plate transforms, per geometry and pose (see _pose_transforms)
 K_SEAT = 300          # half-degrees: a plate hangs up to ~150 deg back from its bone in deep flexion
 
@@ -247,10 +261,13 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
     ax = Rp @ np.array(hinge["axis"], float)
     R0, t0 = T[plate]
 
+    def origin(b, R, t):         # where body b's mesh origin goes under (R, t)
+        return R @ np.array(bodies[b]["position"], float) + t
+
     def placed(b, R, t):
         M = np.zeros((3, 4))
         M[:, :3] = R
-        M[:, 3] = R @ np.array(bodies[b]["position"], float) + t
+        M[:, 3] = origin(b, R, t)
         return _solid(bodies[b]["mesh"]["file"]).transform(M)
 
     head = placed(head_body, *T[head_body])
@@ -266,14 +283,13 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
     def grazing(k):
         """The contact kernel finds surface crossings where CSG finds no volume: the plate's
         conforming face lies on the head (deep flexion). Its inside flood can leak there."""
-        from ..contact import _as_contact_mesh
         from ..contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
         Rk, tk, _ = turned(k)
         Rh, th = T[head_body]
-        pa = _as_contact_mesh(trimesh.load(bodies[plate]["mesh"]["file"]), plate)
-        pb = _as_contact_mesh(trimesh.load(bodies[head_body]["mesh"]["file"]), head_body)
-        ta = Rk @ np.array(bodies[plate]["position"], float) + tk
-        tb = Rh @ np.array(bodies[head_body]["position"], float) + th
+        pa = _contact_mesh(bodies[plate]["mesh"]["file"])
+        pb = _contact_mesh(bodies[head_body]["mesh"]["file"])
+        ta = origin(plate, Rk, tk)
+        tb = origin(head_body, Rh, th)
         diag = np.zeros(8, np.int64)
         overlap_pieces(pa.arrays(), pb.arrays(), np.ascontiguousarray(Rk.T @ Rh),
                        np.ascontiguousarray(Rk.T @ (tb - ta)), 16, np.zeros((MAX_PIECES, PIECE_COLS)),

@@ -84,15 +84,9 @@ class FingerMeasures:
         import fcl
         m = self.m
         if self._gap is None:
-            objs = []
-            for name in ("vp_pip", "pp"):
-                mesh = m.meshes[m.body_mesh[self.b[name]]]
-                bvh = fcl.BVHModel()
-                bvh.beginModel(len(mesh.vert), len(mesh.face))
-                bvh.addSubModel(mesh.vert, mesh.face)
-                bvh.endModel()
-                objs.append(bvh)
-            self._gap = objs
+            from ..contact.geometry import fcl_bvh
+            self._gap = [fcl_bvh(m.meshes[m.body_mesh[self.b[name]]].vert, m.meshes[m.body_mesh[self.b[name]]].face)
+                         for name in ("vp_pip", "pp")]
         tf = []
         for name in ("vp_pip", "pp"):
             b = self.b[name]
