@@ -1,0 +1,122 @@
+"""The mechanostat estimate (estimate-ligaments): its formula, where it reads the lengths, the
+overlay it writes and the model loads, and two iterations end to end on the coarse mesh."""
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from finger_sim.cli import main
+from finger_sim.forces.ligament import estimate_parameters
+from finger_sim.protocols import estimate
+
+PARAMS = "params/finger.yaml"
+
+
+def test_mechanostat_formula_gives_quarter_and_five_quarter_strain():
+    l_rest, l_max = 15.0, 16.2
+    eps, l0 = estimate_parameters(l_rest, l_max)
+    assert (l_rest - l0) / l0 == pytest.approx(eps / 4)
+    assert (l_max - l0) / l0 == pytest.approx(5 * eps / 4)
+
+
+def test_estimate_reads_lengths_at_the_resting_angles():
+    pip = np.linspace(0, 90, 91)
+    dip = np.linspace(0, 60, 91)
+    data = {"pip_flexion_deg": pip, "dip_flexion_deg": dip,
+            "pip_pcl_dorsal_ulnar_length_mm": 15.0 + 0.02 * pip,     # longest at 90 deg
+            "dip_pcl_dorsal_ulnar_length_mm": 10.0 + 0.01 * dip,
+            "pip_check_rein_ulnar_length_mm": 8.0 - 0.001 * (pip - 30.0) ** 2}   # longest at rest
+    names = [("pip_pcl_dorsal_ulnar", ("ligaments", "pip", "pcl_dorsal", "ulnar"), "pip"),
+             ("dip_pcl_dorsal_ulnar", ("ligaments", "dip", "pcl_dorsal", "ulnar"), "dip"),
+             ("pip_check_rein_ulnar", ("ligaments", "pip", "check_rein", "ulnar"), "pip")]
+    est, warn = estimate.estimate_from_run(data, names)
+    lr, lm, e, l0 = est["pip_pcl_dorsal_ulnar"]
+    assert lr == pytest.approx(15.6) and lm == pytest.approx(16.8)     # PIP 30 deg, 90 deg
+    assert (e, l0) == pytest.approx(estimate_parameters(15.6, 16.8))
+    lr, lm, _, _ = est["dip_pcl_dorsal_ulnar"]
+    # DIP 15 deg falls between samples (every 2/3 deg): read between them, not at the nearest
+    assert lr == pytest.approx(10.15, abs=1e-12) and lm == pytest.approx(10.6)
+    assert est["pip_check_rein_ulnar"][2] is None and any("never longer" in w for w in warn)
+    # a run that starts flexed adds the extended pose's lengths to the range
+    est, _ = estimate.estimate_from_run(data, names, extended={n: 8.5 for n, _, _ in names})
+    assert est["pip_check_rein_ulnar"][1] == 8.5 and est["pip_pcl_dorsal_ulnar"][1] == pytest.approx(16.8)
+    assert est["pip_check_rein_ulnar"][2:] == pytest.approx(estimate_parameters(8.0, 8.5))
+
+
+def test_rest_length_is_read_where_the_flexion_passes_the_resting_angle():
+    """The spring-back and settling before the pull may swing past 30 deg: l_rest is read at
+    the last upward crossing before the largest flexion, between the two samples around it."""
+    pip = np.array([0.0, 20.0, 33.0, 27.0, 29.0, 31.0, 60.0, 90.0])
+    length = 5.0 + 0.1 * pip + 0.001 * pip ** 2
+    rows, warn = estimate.rest_lengths({"pip_flexion_deg": pip, "dip_flexion_deg": pip}, {"pip": 30.0})
+    assert not warn and rows["pip"] == (4, pytest.approx(0.5))
+    assert estimate._at(length, rows["pip"]) == pytest.approx(0.5 * (length[4] + length[5]))
+
+
+def test_longest_length_between_samples_is_the_parabola_vertex():
+    t = np.linspace(0.0, 1.0, 11)
+    q = 7.0 - 3.0 * (t - 0.437) ** 2              # peak 7.0 between samples 4 and 5
+    assert estimate.longest(q) == pytest.approx(7.0, abs=1e-12)
+    assert estimate.longest(t) == 1.0             # monotonic: the last sample
+
+
+def test_written_estimates_are_what_the_model_then_loads(tmp_path):
+    """write=true puts the estimate overlay where the params' `estimates:` key points, and
+    the next load of those params takes its eps* and rest lengths (a --set still wins)."""
+    import shutil
+
+    import yaml
+
+    from finger_sim.finger.builder import load_params
+    from finger_sim.protocols.common import Context
+
+    params = tmp_path / "finger.yaml"
+    shutil.copy(PARAMS, params)
+    ctx = Context(params, tmp_path / "out")
+    assert ctx.params["estimates"] == "estimated_ligaments.yaml"
+    target = estimate.estimates_target(ctx, True)
+    assert target == tmp_path / "estimated_ligaments.yaml"
+    assert estimate.estimates_target(ctx, None) is None
+    assert estimate.estimates_target(ctx, str(tmp_path / "x.yaml")) == tmp_path / "x.yaml"
+    before = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]
+    target.write_text(yaml.safe_dump({"ligaments": {"pip": {"pcl_central": {"ulnar": {
+        "eps_star": 0.0123, "rest_length": 7.01}}}}}))
+    after = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]
+    assert (after["eps_star"], after["rest_length"], after["k"]) == (0.0123, 7.01, before["k"])
+    edited = load_params(params, sets=["ligaments.pip.pcl_central.ulnar.eps_star=0.02"])
+    assert edited["ligaments"]["pip"]["pcl_central"]["ulnar"]["eps_star"] == 0.02
+    assert load_params(params, sets=["estimates=null"])["ligaments"]["pip"]["pcl_central"]["ulnar"] == before
+
+
+def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_path):
+    """Two short iterations on the coarse mesh: the table, csv and overlay are written, the
+    overlay lands where the params' estimates: key points (write=true) and the model then
+    loads it; every row obeys the mechanostat (strain eps*/4 at l_rest); the reference
+    column is the table's eps*, not an earlier estimate's."""
+    import shutil
+
+    from finger_sim.finger.builder import load_params
+    params = tmp_path / "finger.yaml"
+    shutil.copy(PARAMS, params)                 # no estimates file beside it: range mode
+    out = tmp_path / "est"
+    code = main(["run", str(params), "--protocol", "estimate-ligaments", "--out", str(out),
+                 "--set", f"meshes={coarse}", "--set", "protocols.estimate-ligaments.max_iter=1",
+                 "--set", "protocols.estimate-ligaments.write=true", "--set", "drive.ramp.start_time=0.05",
+                 "--t-end", "0.2", "-q"])
+    assert code == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["iterations"] == 2 and len(s["ligaments"]) == 22
+    import csv
+    with open(out / "estimation.csv", newline="") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 44 and {r["iteration"] for r in rows} == {"0", "1"}
+    for name, r in s["ligaments"].items():
+        eps = r["eps_star_pct"] / 100.0
+        assert (r["l_rest_mm"] - r["l0_mm"]) / r["l0_mm"] == pytest.approx(eps / 4, rel=1e-6), name
+    assert s["ligaments"]["pip_pcl_dorsal_ulnar"]["reference_pct"] == pytest.approx(36.0)
+    written = tmp_path / "estimated_ligaments.yaml"
+    assert written.read_text() == (out / "estimated_ligaments.yaml").read_text()
+    loaded = load_params(params)["ligaments"]["pip"]["pcl_dorsal"]["ulnar"]
+    assert loaded["eps_star"] == pytest.approx(s["ligaments"]["pip_pcl_dorsal_ulnar"]["eps_star_pct"] / 100, rel=1e-5)
