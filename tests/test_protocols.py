@@ -160,3 +160,29 @@ def test_reference_angle_of_a_run_that_rests_just_past_it():
     x = np.array([30.9, 30.83, 31.5, 40.0])
     assert reference_at(x, 2 * x, 30.0) == (pytest.approx(61.66), pytest.approx(30.83))
     assert all(np.isnan(reference_at(x + 3.0, x, 30.0)))
+
+def test_joint_moments_of_a_recorded_pull(flexion_runs, tmp_path):
+    """joint-moments --from a flexion: a column per structure and joint, a figure per joint;
+    in every row the structures add up to all the loads of the model (net); the taut FDP
+    flexes both joints; the summary ranks the resisting structures at the asked angles."""
+    d = flexion_runs["orl"]
+    assert main(["run", PARAMS, "--protocol", "joint-moments", "--from", str(d), "--out", str(tmp_path),
+                 "--set", "protocols.joint-moments.angles=[33, 35]", "-q"]) == 0
+    m = read_csv(tmp_path / "joint_moments.csv")
+    run = read_csv(d / "timeseries.csv")
+    s = json.loads((tmp_path / "summary.json").read_text())
+    assert {"fdp", "orl_ulnar", "pip_pcl_dorsal_radial", "dip_check_rein_ulnar", "pip", "vp_dip",
+            "plate_forces"} <= set(s["structures"])
+    taut, slack = run["fdp_force_N"] > 0.5, run["fdp_force_N"] == 0.0
+    assert taut.sum() >= 3 and slack.sum() >= 3
+    for j in ("pip", "dip"):
+        assert (tmp_path / f"joint_moments_{j}.png").stat().st_size > 1000
+        total = sum(m[f"{st}_{j}_moment_Nmm"] for st in s["structures"])
+        assert np.allclose(total, m[f"net_{j}_moment_Nmm"], atol=1e-6)
+        assert np.all(m[f"fdp_{j}_moment_Nmm"][taut] > 0.0) and np.all(m[f"fdp_{j}_moment_Nmm"][slack] == 0.0)
+    at = s["pip"]["at_35_deg"]
+    resisting = at["largest_resisting"]
+    assert resisting and all(r["moment_Nmm"] < 0.0 for r in resisting)
+    assert [r["moment_Nmm"] for r in resisting] == sorted(r["moment_Nmm"] for r in resisting)
+    assert 0.0 < sum(r["share_of_resisting"] for r in resisting) <= 1.0 + 1e-12
+    assert at["moments_Nmm"]["pip_pcl_dorsal_ulnar"] < 0.0 and at["moments_Nmm"]["fdp"] > 0.0

@@ -5,10 +5,11 @@ from ..spec import SpecError
 
 
 def _registry():
-    from . import analyses, estimate, experiments, flexion, rest
+    from . import analyses, estimate, experiments, flexion, joint_moments, rest
     return {**analyses.PROTOCOLS, "flexion": flexion.protocol, "rest": rest.protocol, "estimate-ligaments": estimate.protocol,
             "force-hold": experiments.force_hold, "pcl-dorsal-cut": experiments.pcl_dorsal_cut,
-            "orl-sweep": experiments.orl_sweep, "acl-length": experiments.acl_length}
+            "orl-sweep": experiments.orl_sweep, "acl-length": experiments.acl_length,
+            "joint-moments": joint_moments.protocol}
 
 
 def run_protocol(args) -> int:
