@@ -81,21 +81,12 @@ def main():
 
 def pose_from_run(m, run_dir, pip_deg):
     """(t, COM positions, quaternions) of the saved run's sample nearest to PIP pip_deg."""
-    from finger_sim.io import read_csv
-    from finger_sim.quat import quat_to_mat
+    from finger_sim.io import read_csv, recorded_state
     d = read_csv(os.path.join(run_dir, "timeseries.csv"))
     k = int(np.argmin(np.abs(d["pip_flexion_deg"] - pip_deg)))
     print(f"pose: {run_dir} sample {k}, t = {d['t_s'][k]:.4f} s, PIP {d['pip_flexion_deg'][k]:.1f} deg, "
           f"DIP {d['dip_flexion_deg'][k]:.1f} deg")
-    x = np.zeros((m.nbody, 3))
-    q = np.zeros((m.nbody, 4))
-    q[:, 0] = 1.0
-    for b in range(1, m.nbody):
-        n = m.body_names[b]
-        qq = np.array([d[f"{n}_q{c}"][k] for c in "wxyz"])
-        q[b] = qq / np.linalg.norm(qq)
-        o = np.array([d[f"{n}_{c}_mm"][k] for c in "xyz"])
-        x[b] = o + quat_to_mat(q[b]) @ m.body_com[b]     # frame origin -> COM
+    x, q = recorded_state(m, d, k)
     return float(d["t_s"][k]), x, q
 
 

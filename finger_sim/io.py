@@ -118,6 +118,22 @@ def read_csv(path) -> dict:
     return {h: data[:, i] for i, h in enumerate(head)}
 
 
+def recorded_state(model, data: dict, k: int):
+    """(x COM mm (nbody, 3), q wxyz (nbody, 4)) at row k of a time series: the inverse of the
+    Recorder's body columns (frame origin o = x - R c, c the COM in the body frame). Bodies
+    without columns (the world) keep their initial pose."""
+    from .quat import quat_to_mat
+    x, q = model.body_x0.copy(), model.body_q0.copy()
+    for b, name in enumerate(model.body_names):
+        if f"{name}_qw" not in data:
+            continue
+        qb = np.array([data[f"{name}_q{c}"][k] for c in "wxyz"], dtype=float)
+        q[b] = qb / np.linalg.norm(qb)
+        origin = np.array([data[f"{name}_{c}_mm"][k] for c in "xyz"], dtype=float)
+        x[b] = origin + quat_to_mat(q[b]) @ model.body_com[b]
+    return x, q
+
+
 def file_digest(paths) -> str:
     h = hashlib.sha256()
     for p in paths:

@@ -66,3 +66,22 @@ def test_path_moments_are_tension_times_length_change_per_angle(flexed):
         total = sum(res[s][j] for s in jm.structures)
         assert total == pytest.approx(res["net"][j], abs=1e-6 * max(abs(res[s][j]) for s in jm.structures))
 
+
+
+def test_recorded_state_inverts_the_recorder(flexed, tmp_path):
+    """The CSV's body columns are frame origins; recorded_state gives back the COM positions
+    and quaternions the simulation had, for bodies whose COM is off their frame origin."""
+    from finger_sim.io import Recorder, read_csv, recorded_state
+    from finger_sim.simulate import Simulation
+    m = flexed
+    sim = Simulation(m)
+    rng = np.random.default_rng(3)
+    for b in m.free_bodies:
+        sim.x[b] += rng.normal(0.0, 0.5, 3)
+        qb = sim.q[b] + rng.normal(0.0, 0.1, 4)
+        sim.q[b] = qb / np.linalg.norm(qb)
+    assert max(np.linalg.norm(m.body_com[b]) for b in m.free_bodies) > 1.0
+    with Recorder(m, tmp_path / "ts.csv") as rec:
+        rec.sample(sim)
+    x, q = recorded_state(m, read_csv(tmp_path / "ts.csv"), 0)
+    assert np.allclose(x, sim.x, atol=1e-9) and np.allclose(q, sim.q, atol=1e-12)

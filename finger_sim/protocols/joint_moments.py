@@ -32,7 +32,7 @@ from ..dynamics import Evaluation, evaluate, pair_loads, rotations, time_functio
 from ..finger.measures import joint_axis_points
 from ..forces.body_force import point_forces
 from ..forces.path import path_forces
-from ..quat import quat_to_mat
+from ..io import recorded_state
 from ..spec import SpecError
 from .analyses import load_run, monotone_part, pose_columns, write_table
 from .common import Context, compile_params, interp_at, write_summary
@@ -55,20 +55,6 @@ def run_model(ctx: Context, folder: Path):
             raise SpecError([f"{f}: not readable YAML ({e})"])
     model, _ = compile_params(params, source, ctx.params_path.parent)
     return model
-
-
-def recorded_state(model, data, k):
-    """(x COM mm, q) of every body at sample k of the CSV (frame origins -> COM positions)."""
-    x = model.body_x0.copy()              # bodies without columns (the ground) stay put
-    q = model.body_q0.copy()
-    for b, name in enumerate(model.body_names):
-        if f"{name}_qw" not in data:
-            continue
-        qb = np.array([data[f"{name}_q{c}"][k] for c in "wxyz"], dtype=float)
-        q[b] = qb / np.linalg.norm(qb)
-        origin = np.array([data[f"{name}_{c}_mm"][k] for c in "xyz"], dtype=float)
-        x[b] = origin + quat_to_mat(q[b]) @ model.body_com[b]
-    return x, q
 
 
 class JointMoments:
