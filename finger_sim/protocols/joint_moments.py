@@ -12,7 +12,10 @@ flexes the joint and negative resists flexion:
     M_j = sum_{b distal to j} ((x_b - c_j) x f_b + tau_b) . a_j        (N mm)
 
 For a path element this is -T dL/d(theta_j) (virtual work). Velocities are taken as zero,
-so these are the elastic and contact moments (no damping, no inertia). ``net`` is the sum
+so these are the elastic and contact moments (no damping, no inertia). The plate forces
+(MODEL.md section 4: 0.1 N pressing each plate onto its condyles) have no reaction body in
+the model, so they act on a joint as an external load: the DIP plate's, ~25 mm from the PIP
+axis, resists PIP flexion by a few N mm. ``net`` is the sum
 of every load of the model (joints and gravity included): in a quasi-static run it is close
 to zero, and its size against the FDP's moment says how quasi-static the run was.
 
