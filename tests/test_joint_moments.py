@@ -85,3 +85,14 @@ def test_recorded_state_inverts_the_recorder(flexed, tmp_path):
         rec.sample(sim)
     x, q = recorded_state(m, read_csv(tmp_path / "ts.csv"), 0)
     assert np.allclose(x, sim.x, atol=1e-9) and np.allclose(q, sim.q, atol=1e-12)
+
+
+def test_a_run_without_body_poses_is_an_input_error_naming_the_column(coarse, tmp_path, capsys):
+    from finger_sim.cli import main
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "timeseries.csv").write_text("t_s,pip_flexion_deg,dip_flexion_deg\n0.0,30.0,15.0\n0.02,31.0,16.0\n")
+    code = main(["run", PARAMS, "--protocol", "joint-moments", "--from", str(run), "--out", str(tmp_path / "o"),
+                 "--set", f"meshes={coarse}", "-q"])
+    err = capsys.readouterr().err
+    assert code == 2 and f"--from {run}" in err and "'mp_x_mm'" in err and "joint-moments" in err

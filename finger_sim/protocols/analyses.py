@@ -56,11 +56,16 @@ def load_run(ctx: Context, columns, protocol: str):
         data = read_csv(path)
     except ValueError as e:
         raise SpecError([f"--from {folder}: {e}"])
+    require_columns(data, columns, folder, protocol)
+    return data, folder
+
+
+def require_columns(data: dict, columns, folder, protocol: str):
+    """SpecError naming every one of ``columns`` that the run's timeseries.csv lacks."""
     missing = [c for c in columns if c not in data]
     if missing:
         raise SpecError([f"--from {folder}: timeseries.csv has no column {c!r} (needed by protocol {protocol})"
                          for c in missing])
-    return data, folder
 
 
 def finite_rows(data: dict, columns) -> dict:

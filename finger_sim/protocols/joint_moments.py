@@ -37,7 +37,7 @@ from ..forces.body_force import point_forces
 from ..forces.path import path_forces
 from ..io import recorded_state
 from ..spec import SpecError
-from .analyses import load_run, monotone_part, pose_columns, write_table
+from .analyses import load_run, monotone_part, pose_columns, require_columns, write_table
 from .common import Context, compile_params, interp_at, write_summary
 from .figures import line_plot
 
@@ -163,11 +163,8 @@ def protocol(ctx: Context) -> int:
     need = ["t_s", "pip_flexion_deg", "dip_flexion_deg"]
     data, folder = load_run(ctx, need, "joint-moments")
     model = run_model(ctx, folder)
-    need += [c for b, name in enumerate(model.body_names) if model.body_free[b] for c in pose_columns(name)]
-    missing = [c for c in need if c not in data]
-    if missing:
-        raise SpecError([f"--from {folder}: timeseries.csv has no column {c!r} (needed by protocol joint-moments)"
-                         for c in missing])
+    require_columns(data, [c for b, name in enumerate(model.body_names) if model.body_free[b]
+                           for c in pose_columns(name)], folder, "joint-moments")
     cols, structures = moments_along(model, data)
     out = Path(ctx.out)
     write_table(out / "joint_moments.csv", cols)
