@@ -43,12 +43,13 @@ from .figures import line_plot
 
 JOINT_BODIES = {"pip": ("pp", "mp"), "dip": ("mp", "dp")}
 # bodies that do not turn with a joint's distal bone: the ground side of the joint
-PROXIMAL = {"pip": {"pp", "fdp_slider"}, "dip": {"pp", "fdp_slider", "mp", "vp_pip"}}
+PROXIMAL = {"pip": {"world", "pp", "fdp_slider"}, "dip": {"world", "pp", "fdp_slider", "mp", "vp_pip"}}
 ANGLES_DEG = (30.0, 45.0, 60.0, 90.0)
 
 
 def run_model(ctx: Context, folder: Path):
-    """The compiled model of the run in `folder` (its params_used.yaml), else of ctx.params."""
+    """The compiled model of the run in `folder` (its params_used.yaml: the model that made
+    those samples, so edits given to joint-moments itself do not apply), else of ctx.params."""
     f = folder / "params_used.yaml"
     params, source = ctx.params, str(ctx.params_path)
     if f.is_file():
