@@ -85,8 +85,8 @@ class FingerMeasures:
         m = self.m
         if self._gap is None:
             from ..contact.geometry import fcl_bvh
-            self._gap = [fcl_bvh(m.meshes[m.body_mesh[self.b[name]]].vert, m.meshes[m.body_mesh[self.b[name]]].face)
-                         for name in ("vp_pip", "pp")]
+            meshes = [m.meshes[m.body_mesh[self.b[name]]] for name in ("vp_pip", "pp")]
+            self._gap = [fcl_bvh(mesh.vert, mesh.face) for mesh in meshes]
         tf = []
         for name in ("vp_pip", "pp"):
             b = self.b[name]

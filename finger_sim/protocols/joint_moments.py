@@ -31,7 +31,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from ..dynamics import Evaluation, evaluate, pair_loads, rotations, time_functions
+from ..dynamics import Evaluation, evaluate, pair_loads
 from ..finger.measures import joint_axis_points
 from ..forces.body_force import point_forces
 from ..forces.path import path_forces
@@ -96,8 +96,7 @@ class JointMoments:
         w = np.zeros_like(x)
         evaluate(m, t, x, q, v, w, ev, self.mesh_arrays)
         out = {"net": {j: self._moment(j, x, ev.rot, ev.f, ev.tau) for j in JOINT_BODIES}}
-        rot = np.empty((m.nbody, 3, 3))
-        rotations(q, rot)
+        rot = ev.rot                              # evaluate's rotation matrices of these q
         f = np.zeros((m.nbody, 3))
         tau = np.zeros((m.nbody, 3))
         ne = len(m.elem_names)
@@ -116,8 +115,7 @@ class JointMoments:
             pair_loads(m, p, self.mesh_arrays, x, rot, v, w, f, tau, np.zeros_like(ev.pair_pieces[p]))
             out[name] = {j: self._moment(j, x, rot, f, tau) for j in JOINT_BODIES}
         if len(m.pf_body):
-            time_functions(m, t, ev)
-            f[:] = 0.0
+            f[:] = 0.0                            # ev.pf_mag: evaluate's plate-force magnitudes at t
             tau[:] = 0.0
             point_forces(m.pf_body, m.pf_point, m.pf_dir, m.pf_frame, ev.pf_mag, x, rot, f, tau)
             out["plate_forces"] = {j: self._moment(j, x, rot, f, tau) for j in JOINT_BODIES}
