@@ -67,7 +67,7 @@ class Model:
     pair_c: np.ndarray          # (npair,) N s/mm
     pair_mu: np.ndarray         # (npair,) friction coefficient (0 = frictionless)
     pair_vt: np.ndarray         # (npair,) mm/s friction regularisation velocity
-    pair_grid: np.ndarray       # (npair,) int64 column grid per piece side
+    pair_grid: np.ndarray       # (npair,) int64 0: exact overlap; N > 0: N x N column grid per piece
     pair_normal: np.ndarray     # (npair,) int64 0 = P1->P2 direction, 1 = smooth (vertex normals)
     pair_dmax: np.ndarray       # (npair,) mm depth at which the damping reaches C (ADAMS STEP)
 

@@ -636,7 +636,8 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
             "damping": c.number(ct, "damping", p, default=1.0, min_value=0.0),
             "friction": c.number(ct, "friction", p, default=0.0, min_value=0.0),
             "friction_velocity": c.number(ct, "friction_velocity", p, default=0.1, positive=True),
-            "grid": c.number(ct, "grid", p, default=48, positive=True, integer=True, max_value=4096) or 48,
+            # 0: the exact overlap of the two polyhedra; N > 0: an N x N column grid per piece
+            "grid": c.number(ct, "grid", p, default=0, min_value=0, integer=True, max_value=4096) or 0,
             "normal": c.choice(ct, "normal", p, ("p1p2", "smooth"), default="p1p2"),
             "damping_depth": c.number(ct, "damping_depth", p, default=0.01, min_value=0.0),
         })

@@ -168,3 +168,59 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
             rebuilt += 1
             assert d1[1] >= d0[1]     # the plain descent's leaf pairs and those near them
     assert reused >= 20 and rebuilt >= 4
+
+
+def _boolean(ma, pa, mb, pb):
+    a, b = ma.copy(), mb.copy()
+    a.apply_transform(pa)
+    b.apply_transform(pb)
+    return trimesh.boolean.intersection([a, b], engine="manifold")
+
+
+def _exact_cases():
+    from finger_sim.compile import primitive_mesh
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=5.0)
+    box = trimesh.creation.box(extents=[20, 20, 10])
+    sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 4})
+    small = trimesh.creation.icosphere(subdivisions=3, radius=4.0)
+    pb = np.eye(4)
+    pb[:3, :3] = trimesh.transformations.rotation_matrix(0.7, [0.3, 0.1, 1])[:3, :3]
+    pb[:3, 3] = [1.0, 8.0, -0.5]
+    off = np.eye(4)
+    off[:3, 3] = [0.2, -0.1, -0.36]
+    two = trimesh.util.concatenate([trimesh.creation.icosphere(subdivisions=3, radius=3.0).apply_translation([s, 0, 0])
+                                    for s in (-5, 5)])
+    tilted = trimesh.transformations.rotation_matrix(0.01, [0, 1, 0])
+    tilted[2, 3] = 5 + 3.0 - 0.1
+    return {
+        "ball-box-0.02": (ball, pressed(0.02), box, np.eye(4)),
+        "ball-box-0.5": (ball, pressed(0.5), box, np.eye(4)),
+        "lens-tilted": (ball, np.eye(4), small, pb),
+        "ball-in-socket": (ball, off, sock, np.eye(4)),
+        "two-condyles": (two, tilted, box, np.eye(4)),   # unequal pieces
+    }
+
+
+@pytest.mark.parametrize("case", list(_exact_cases()))
+def test_exact_overlap_is_the_polyhedral_intersection(case):
+    """The default (exact) overlap integrates the divergence theorem over the boundary of
+    the two meshes' intersection, so it is the mesh boolean's volume and centre of mass
+    (manifold3d, an independent computation) to round-off, on concave meshes and on
+    several pieces alike."""
+    ma, pa, mb, pb = _exact_cases()[case]
+    ref = _boolean(ma, pa, mb, pb)
+    pieces = penetration_pieces(ma, pa, mb, pb)
+    V = sum(p.volume for p in pieces)
+    c = sum(p.volume * p.centroid for p in pieces) / V
+    assert V == pytest.approx(ref.volume, rel=2e-5)
+    assert np.linalg.norm(c - ref.center_mass) < 1e-5
+    for p in pieces:    # each piece's normal points out of B, its area is the footprint
+        assert p.area > 0
+        assert np.linalg.norm(p.normal) == pytest.approx(1.0)
+
+
+def test_column_grid_converges_to_the_exact_overlap():
+    ma, pa, mb, pb = _exact_cases()["ball-in-socket"]
+    exact = penetration(ma, pa, mb, pb)[0]
+    err = [abs(penetration(ma, pa, mb, pb, grid_n=g)[0] / exact - 1) for g in (16, 64, 256)]
+    assert err[2] < err[0] and err[2] < 2e-3 and err[1] < 1e-2

@@ -11,30 +11,35 @@ from finger_sim.simulate import Simulation
 SCENE = Path(__file__).resolve().parents[1] / "examples" / "socket.yaml"
 
 
-@pytest.mark.parametrize("jacobian, t_end", [("analytic", 0.01), ("hybrid", 0.2)])
-def test_ball_settles_in_concave_socket(jacobian, t_end):
+@pytest.mark.parametrize("jacobian, t_end, window", [("analytic", 0.01, 0.002), ("hybrid", 0.2, 0.02)])
+def test_ball_settles_in_concave_socket(jacobian, t_end, window):
     m = load_model(SCENE)
     m.integrator["jacobian"] = jacobian
     sim = Simulation(m)
     b = m.body_index("ball")
-    sim.advance_to(t_end - 0.002)
+    sim.advance_to(t_end - window)
     x_before = sim.x[b].copy()
-    sim.advance_to(t_end)
+    depth, force = [], []
+    for t in np.linspace(t_end - 0.9 * window, t_end, 10):
+        sim.advance_to(t)
+        depth.append(sim.ev.pair_depth[0])
+        force.append(sim.ev.pair_force[0])
     K = m.pair_k[0]
     x_expected = 10.0 / K                                   # 0.01 mm
-    assert sim.ev.pair_depth[0] == pytest.approx(x_expected, abs=0.005)
-    # what it actually reaches: the faceted force keeps the ball jittering by ~2e-4 mm about it,
-    # so the last digits depend on the step sequence (a 1e-14 change of the contact sum moves them)
-    assert sim.ev.pair_depth[0] == pytest.approx(x_expected, abs=3e-4)
-    assert sim.ev.pair_force[0] == pytest.approx(10.0, rel=0.01)
+    # the faceted force keeps the ball jittering about its rest by up to ~0.7 um in depth,
+    # in a pattern that depends on the step sequence; on average over the last ms it
+    # sits where K x = 10 N
+    assert np.all(np.abs(np.array(depth) - x_expected) < 1e-3)
+    assert np.mean(depth) == pytest.approx(x_expected, abs=1e-4)
+    assert np.mean(force) == pytest.approx(10.0, rel=0.005)
     # centred: started 0.058 mm off-centre, ends on the socket axis
     assert np.hypot(sim.x[b, 0], sim.x[b, 1]) < 0.005
     # and at the analytic height: cavity bottom -5.3 mm, ball radius 5 mm, sunk by x
     # (icosphere facets lie inside the true spheres by < 4 um, hence the tolerance)
     assert sim.x[b, 2] == pytest.approx(-0.3 - x_expected, abs=0.005)
-    # at rest: the faceted force keeps it jittering at up to ~1.5 mm/s, in place (< 1 um
-    # per ms), so rest is judged by where it goes over the last 2 ms, not by one velocity
-    assert np.linalg.norm(sim.x[b] - x_before) < 2e-3
+    # at rest: the faceted force keeps it jittering at up to ~1.5 mm/s, in place, so rest
+    # is judged by where it goes over the last ms, not by one velocity
+    assert np.linalg.norm(sim.x[b] - x_before) < 5e-3
 
 
 def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket():

@@ -9,7 +9,7 @@ from .geometry import ContactMesh
 from .volume import (MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, STATUS_OK, new_leaf_cache,
                      overlap_pieces)
 
-DEFAULT_GRID = 48  # columns per side of a piece's footprint grid (accuracy study in tests)
+DEFAULT_GRID = 0  # 0: exact polyhedral overlap; N > 0: an N x N column grid per piece (older, approximate)
 
 
 @dataclass

@@ -29,7 +29,49 @@ MESH_FIELDS = (
     "vv_idx",     # (nvv,)  int64    neighbour vertex indices
     "vt_adr",     # (nv+1,) int64    CSR offsets of vertex -> incident triangles
     "vt_idx",     # (nvt,)  int64    incident triangle indices
+    "scratch",    # tuple in SCRATCH_FIELDS order: the contact kernel's working memory
 )
+
+# Working memory of `volume.overlap_pieces`, allocated once per mesh: allocating it per
+# call (mmap, page faults) cost more than the overlap itself. Between calls the state,
+# flag and `last` arrays hold their resting values (0, 0, -1); the stamp arrays are valid
+# where they equal the mesh's current generation `gen[0]`, which each call advances.
+# The kernels are not re-entrant (no nogil, and one process per sweep worker).
+SCRATCH_FIELDS = (
+    "gen",        # (1,)    int64    generation counter of the stamps
+    "state",      # (nv,)   int8     vertex inside (1) / outside (2) the other solid, 0 at rest
+    "idx",        # (nv,)   int64    item number of an inside vertex
+    "ins",        # (nv,)   int64    flood queue: the inside vertices
+    "vstamp",     # (nv,)   int64    generation of `vx`
+    "vx",         # (nv, 3) float64  vertices in the other mesh's frame (as mesh B)
+    "fstamp",     # (nf,)   int64    generation of `fbox`, `fn` (by tri_order slot)
+    "fbox",       # (nf, 6) float64  triangle AABB in A's frame
+    "fn",         # (nf, 3) float64  face normal in A's frame (as mesh B)
+    "last",       # (nf,)   int64    last local-triangle key stored, -1 at rest
+    "flag",       # (nf,)   int8     triangle is in a crossing pair, 0 at rest
+    "nstamp",     # (nn,)   int64    generation of `nc`, `nax`
+    "nc",         # (nn, 3) float64  OBB centres in A's frame (as mesh B)
+    "nax",        # (nn, 3, 3) float64  OBB axes in A's frame (as mesh B)
+    "pair_a",     # (cap,)  int64    crossing triangle pairs (A, B); cap = 8 nf + 64; the
+    "pair_b",     # (cap,)  int64    mesh of a pair with more faces lends these buffers
+    "xpt",        # (cap, 3) float64 crossing points, A frame
+    "xpt_pair",   # (cap,)  int64    pair of each crossing point
+    "cr_key",     # (cap,)  int64    edge crossings: edge key
+    "cr_s",       # (cap,)  float64  position along lo -> hi
+    "cr_exit",    # (cap,)  int8     1 if lo -> hi leaves the other solid there
+    "cr_pair",    # (cap,)  int64    pair that found it
+    "cr_other",   # (cap,)  int64    the crossed triangle (other mesh)
+)
+
+
+def new_scratch(nv: int, nf: int, nn: int) -> tuple:
+    cap = 8 * nf + 64
+    return (np.zeros(1, np.int64), np.zeros(nv, np.int8), np.zeros(nv, np.int64), np.zeros(nv, np.int64),
+            np.zeros(nv, np.int64), np.zeros((nv, 3)), np.zeros(nf, np.int64), np.zeros((nf, 6)),
+            np.zeros((nf, 3)), np.full(nf, -1, np.int64), np.zeros(nf, np.int8), np.zeros(nn, np.int64),
+            np.zeros((nn, 3)), np.zeros((nn, 3, 3)), np.zeros(cap, np.int64), np.zeros(cap, np.int64),
+            np.zeros((cap, 3)), np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
+            np.zeros(cap, np.int8), np.zeros(cap, np.int64), np.zeros(cap, np.int64))
 
 
 def _csr(rows: np.ndarray, cols: np.ndarray, n: int):
@@ -186,6 +228,7 @@ class ContactMesh:
         self.vv_adr, self.vv_idx = _csr(rows, cols, nv)
         tid = np.arange(len(face), dtype=np.int64)
         self.vt_adr, self.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
+        self.scratch = new_scratch(nv, len(face), len(self.node_c))
 
     @classmethod
     def from_trimesh(cls, mesh, name: str = "mesh") -> "ContactMesh":

@@ -10,11 +10,15 @@ x_A = R x_B + t) the kernel `overlap_pieces`:
    surface that lies inside the other solid is known exactly, however concave;
 3. splits the local triangles into connected pieces (union-find); two condyles pressed
    into two facets give two pieces, each with its own centroid and force;
-4. per piece, integrates the overlap along columns parallel to the piece's normal on an
-   n x n grid fitted to the piece's footprint: each column's crossings of A and B give the
-   intervals inside both solids (first crossing's sense tells the starting state, so the
-   far, non-local parts of the meshes are never needed). Volume and centroid follow;
-   the grid is scaled to the piece, so accuracy does not degrade for tiny overlaps;
+4. per piece, volume and centroid. Exact (grid_n = 0, the default): by the divergence
+   theorem over the piece's boundary, which is A's surface inside B plus B's inside A:
+   whole inside triangles, and on each crossing triangle the inside parts of its edges
+   closed by the triangle-triangle intersection segments (fans of signed cones from a
+   nearby origin). This is the volume and centre of mass of the polyhedral intersection
+   itself, as a mesh boolean gives it, at a cost that follows the patch. Or (grid_n > 0)
+   integrated along columns parallel to the piece's normal on an n x n grid fitted to the
+   piece's footprint, from each column's crossings of A and B (approximate; kept for
+   comparison);
 5. finds the closest point on each surface to the centroid: P1 on A, P2 on B.
 
 Output row per piece (A frame): [V, c(3), P1(3), P2(3), n(3), x, area], n from P1 to
@@ -30,6 +34,8 @@ from numba import njit
 PIECE_COLS = 15         # V, c, p1, p2, n, x, footprint area
 MAX_PIECES = 16
 MAX_HITS = 12           # surface crossings kept per column
+FALLBACK_GRID = 48      # columns per side where an exact piece's boundary does not close
+CLOSURE_TOL = 1e-9      # net area vector of a closed piece boundary, relative
 
 NORMAL_P1P2 = 0        # n = unit(P1 -> P2), x = |P1 P2|  (MODEL.md section 2 as written)
 NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 - P1) . n
@@ -162,6 +168,48 @@ def _obb_disjoint(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22,
 
 
 @njit(cache=True)
+def _edge_axes_apart(gap, p, q, n):
+    """True if, along one of the in-plane edge normals of triangle p (3x3 rows, unit normal
+    n), triangles p and q are more than `gap` apart: their distance is then > gap."""
+    for k in range(3):
+        ex = p[(k + 1) % 3, 0] - p[k, 0]
+        ey = p[(k + 1) % 3, 1] - p[k, 1]
+        ez = p[(k + 1) % 3, 2] - p[k, 2]
+        ux = n[1] * ez - n[2] * ey
+        uy = n[2] * ex - n[0] * ez
+        uz = n[0] * ey - n[1] * ex
+        un = math.sqrt(ux * ux + uy * uy + uz * uz)
+        if un == 0.0:
+            continue
+        plo = 1e300
+        phi = -1e300
+        qlo = 1e300
+        qhi = -1e300
+        for j in range(3):
+            dp = (p[j, 0] * ux + p[j, 1] * uy + p[j, 2] * uz) / un
+            dq = (q[j, 0] * ux + q[j, 1] * uy + q[j, 2] * uz) / un
+            plo = min(plo, dp)
+            phi = max(phi, dp)
+            qlo = min(qlo, dq)
+            qhi = max(qhi, dq)
+        if qlo > phi + gap or qhi < plo - gap:
+            return True
+    return False
+
+
+@njit(cache=True)
+def _triangles_apart(gap, vA, fA, ta, nA, vb, fB, tb, nb, tv):
+    """Separating-axis bound on the recording: a triangle pair more than `gap` apart along
+    an in-plane edge normal of either triangle cannot touch while B moves less than gap
+    (conforming surfaces overlap along their normals, so most interior pairs go here)."""
+    for j in range(3):
+        for i in range(3):
+            tv[j, i] = vA[fA[ta, j], i]
+            tv[3 + j, i] = vb[fB[tb, j], i]
+    return _edge_axes_apart(gap, tv[:3], tv[3:], nA[ta]) or _edge_axes_apart(gap, tv[3:], tv[:3], nb)
+
+
+@njit(cache=True)
 def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point to p on triangle abc as barycentric weights (wa, wb, wc); no allocation."""
     abx, aby, abz = bx - ax, by - ay, bz - az
@@ -227,6 +275,15 @@ def _record(mesh, pi, qi, nv, s, leaving):
         lo, hi, sl, ex = qi, pi, 1.0 - s, not leaving
     key = (mesh * nv + lo) * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
     return key, sl, 1 if ex else 0
+
+
+@njit(cache=True)
+def _rest(state, seeds, nseed, inside):
+    """Back to the resting state 0: the classified edge ends and the flooded vertices."""
+    for k in range(nseed):
+        state[seeds[k]] = 0
+    for k in range(inside.shape[0]):
+        state[inside[k]] = 0
 
 
 @njit(cache=True)
@@ -421,8 +478,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     taking arrays costs reference counting per call in this loop.
     Returns (npair, nx, ncr, node pairs visited, leaf pairs, status, pairs recorded,
     triangle pairs box-tested)."""
-    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, wA) = A
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, wB) = B
     nvA = vA.shape[0]
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
@@ -438,15 +495,11 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     # Triangle data is indexed by slot in tri_order, so a leaf's entries are contiguous.
     use = mode == CACHE_USE
     build = mode == CACHE_BUILD
-    nnB = ocB.shape[0] if not use else 1
-    bc = np.empty((nnB, 3))
-    bu = np.empty((nnB, 3, 3))
-    bstamp = np.zeros(nnB, np.int8)
-    tbox = np.empty((nfB, 6))
-    tnrm = np.empty((nfB, 3))
-    tstamp = np.zeros(nfB, np.int8)
-    abox = np.empty((nfA, 6))
-    astamp = np.zeros(nfA, np.int8)
+    genA = wA[0][0]
+    genB = wB[0][0]
+    bstamp, bc, bu = wB[11], wB[12], wB[13]
+    tstamp, tbox, tnrm = wB[6], wB[7], wB[8]
+    astamp, abox = wA[6], wA[7]
     nvisit = 0
     nleaf = 0
     stack = np.empty((4096, 2), np.int64)
@@ -487,13 +540,13 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             ia = stack[ns, 0]
             ib = stack[ns, 1]
             nvisit += 1
-            if bstamp[ib] == 0:
+            if bstamp[ib] != genB:
                 for i in range(3):
                     bc[ib, i] = R[i, 0] * ocB[ib, 0] + R[i, 1] * ocB[ib, 1] + R[i, 2] * ocB[ib, 2] + t[i]
                 for j in range(3):
                     for i in range(3):
                         bu[ib, j, i] = R[i, 0] * oaB[ib, j, 0] + R[i, 1] * oaB[ib, j, 1] + R[i, 2] * oaB[ib, j, 2]
-                bstamp[ib] = 1
+                bstamp[ib] = genB
             if _obb_disjoint(bc[ib, 0] - ocA[ia, 0], bc[ib, 1] - ocA[ia, 1], bc[ib, 2] - ocA[ia, 2],
                              oaA[ia, 0, 0], oaA[ia, 0, 1], oaA[ia, 0, 2], oaA[ia, 1, 0], oaA[ia, 1, 1],
                              oaA[ia, 1, 2], oaA[ia, 2, 0], oaA[ia, 2, 1], oaA[ia, 2, 2],
@@ -557,27 +610,27 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         j0 = fB[tb, 0]
         j1 = fB[tb, 1]
         j2 = fB[tb, 2]
-        if astamp[ka] == 0:
+        if astamp[ka] != genA:
             (abox[ka, 0], abox[ka, 1], abox[ka, 2],
              abox[ka, 3], abox[ka, 4], abox[ka, 5]) = _tri_box(
                 vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
                 vA[i2, 0], vA[i2, 1], vA[i2, 2])
-            astamp[ka] = 1
-        if tstamp[kb] == 0:
+            astamp[ka] = genA
+        if tstamp[kb] != genB:
             for e in range(3):
                 k = fB[tb, e]
-                if vb_stamp[k] == 0:
+                if vb_stamp[k] != genB:
                     x, y, z = vBb[k, 0], vBb[k, 1], vBb[k, 2]
                     for i in range(3):
                         vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
-                    vb_stamp[k] = 1
+                    vb_stamp[k] = genB
             (tbox[kb, 0], tbox[kb, 1], tbox[kb, 2],
              tbox[kb, 3], tbox[kb, 4], tbox[kb, 5]) = _tri_box(
                 vb[j0, 0], vb[j0, 1], vb[j0, 2], vb[j1, 0], vb[j1, 1], vb[j1, 2],
                 vb[j2, 0], vb[j2, 1], vb[j2, 2])
             for i in range(3):
                 tnrm[kb, i] = R[i, 0] * nBb[tb, 0] + R[i, 1] * nBb[tb, 1] + R[i, 2] * nBb[tb, 2]
-            tstamp[kb] = 1
+            tstamp[kb] = genB
         if build:
             if (abox[ka, 0] > tbox[kb, 3] + grow or tbox[kb, 0] - grow > abox[ka, 3] or
                     abox[ka, 1] > tbox[kb, 4] + grow or tbox[kb, 1] - grow > abox[ka, 4] or
@@ -591,6 +644,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             da2 = (vb[j2, 0] - vA[i0, 0]) * na0 + (vb[j2, 1] - vA[i0, 1]) * na1 + (vb[j2, 2] - vA[i0, 2]) * na2
             if min(da0, da1, da2) > grow or max(da0, da1, da2) < -grow:
                 pass        # beyond the margin on one side of A's plane: not recorded
+            elif _triangles_apart(grow, vA, fA, ta, nA, vb, fB, tb, tnrm[kb], tv):
+                pass        # beyond the margin along an edge normal: not recorded
             elif nrec >= 0 and nrec < tris.shape[0]:
                 tris[nrec, 0] = ka
                 tris[nrec, 1] = kb
@@ -718,7 +773,7 @@ def _cache_mode(R, t, meta):
 def _cache_store(B, R, t, nrec, region, meta):
     """Record the pose and the region (centre, radius in B's frame) of the B leaves the
     recording descent reached (B's root box when none was near)."""
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, wB) = B
     if nrec < 0:
         meta[0] = -1.0
         return
@@ -749,6 +804,186 @@ def new_leaf_cache(margin=0.0, capacity=200000):
     return np.zeros((capacity if margin > 0 else 1, 2), np.int32), meta
 
 
+@njit(cache=True, inline="always")
+def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
+    """Signed cone from O over triangle (a, p, q): acc[pc] += [V, V*centroid (3),
+    area vector (3)]. The cones over an oriented closed surface sum to its volume
+    and first moment (divergence theorem)."""
+    ux, uy, uz = ax - ox, ay - oy, az - oz
+    vx, vy, vz = px - ox, py - oy, pz - oz
+    wx, wy, wz = qx - ox, qy - oy, qz - oz
+    vol = (ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)) / 6.0
+    acc[pc, 0] += vol
+    acc[pc, 1] += vol * (ox + 0.25 * (ux + vx + wx))
+    acc[pc, 2] += vol * (oy + 0.25 * (uy + vy + wy))
+    acc[pc, 3] += vol * (oz + 0.25 * (uz + vz + wz))
+    ex, ey, ez = px - ax, py - ay, pz - az
+    fx, fy, fz = qx - ax, qy - ay, qz - az
+    acc[pc, 4] += 0.5 * (ey * fz - ez * fy)
+    acc[pc, 5] += 0.5 * (ez * fx - ex * fz)
+    acc[pc, 6] += 0.5 * (ex * fy - ey * fx)
+
+
+@njit(cache=True)
+def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, order, cr_s, cr_exit,
+                       cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o):
+    """The parts of triangle `tri`'s edges inside the other solid, as cones of the fan
+    from its first corner (the triangle's share of the overlap's boundary along its edges)."""
+    acc = accA if mesh == 0 else accB
+    i0 = f[tri, 0]
+    ax, ay, az = V[i0, 0], V[i0, 1], V[i0, 2]
+    nmax = buf_s.shape[0]
+    for k in range(3):
+        p = f[tri, k]
+        q = f[tri, (k + 1) % 3]
+        lo = min(p, q)
+        hi = max(p, q)
+        key = lo * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
+        px, py, pz = V[p, 0], V[p, 1], V[p, 2]
+        dx, dy, dz = V[q, 0] - px, V[q, 1] - py, V[q, 2] - pz
+        # this edge's crossings, once per crossed triangle, as (s, exit) along p -> q
+        m = 0
+        g = np.searchsorted(crossed, key)
+        while g < crossed.shape[0] and crossed[g] == key:
+            c = order[g]
+            g += 1
+            dup = False
+            for a in range(m):
+                if buf_o[a] == cr_other[c]:
+                    dup = True
+            if dup or m >= nmax:
+                continue
+            s = cr_s[c] if p == lo else 1.0 - cr_s[c]
+            ex = cr_exit[c] if p == lo else 1 - cr_exit[c]
+            b = m - 1          # insertion by s
+            while b >= 0 and buf_s[b] > s:
+                buf_s[b + 1] = buf_s[b]
+                buf_e[b + 1] = buf_e[b]
+                buf_p[b + 1] = buf_p[b]
+                buf_o[b + 1] = buf_o[b]
+                b -= 1
+            buf_s[b + 1] = s
+            buf_e[b + 1] = ex
+            buf_p[b + 1] = cr_pair[c]
+            buf_o[b + 1] = cr_other[c]
+            m += 1
+        if m == 0:
+            if state[p] == 1 and state[q] == 1:
+                pc = item_piece[idx[p]]
+                if pc >= 0:
+                    _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
+            continue
+        # inside before an exit, after an entry
+        s0 = 0.0
+        for a in range(m + 1):
+            if a < m:
+                inside = buf_e[a] == 1
+                s1 = buf_s[a]
+                pc = item_piece[buf_p[a]]
+            else:
+                inside = buf_e[m - 1] == 0
+                s1 = 1.0
+                pc = item_piece[buf_p[m - 1]]
+            if inside and pc >= 0 and s1 > s0:
+                _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
+                          px + s1 * dx, py + s1 * dy, pz + s1 * dz)
+            s0 = s1
+
+
+@njit(cache=True)
+def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
+                   crossed, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB, idxA, idxB,
+                   item_piece, loc_tri, loc_mesh, piece, nloc, npiece, inpA, inpB):
+    """Volume, first moment and area vectors of each overlap piece, exactly, for the
+    polyhedra as meshed: the overlap's boundary is A's surface inside B plus B's inside A
+    (each with its own outward normal), made of whole inside triangles and, on crossing
+    triangles, the inside parts of their edges and the triangle-triangle intersection
+    segments. Returns (accA, accB) (npiece, 7): [V, V*c (3), area vector (3)] of each side."""
+    nvA = vA.shape[0]
+    nvB = vb.shape[0]
+    accA = np.zeros((npiece, 7))
+    accB = np.zeros((npiece, 7))
+    ox, oy, oz = xpt[0, 0], xpt[0, 1], xpt[0, 2]   # a nearby origin keeps the cones small
+    for k in range(npair):       # inpA, inpB: 0 between calls
+        inpA[pair_a[k]] = 1
+        inpB[pair_b[k]] = 1
+    # whole triangles inside the other solid
+    for it in range(nloc):
+        pc = piece[it]
+        if pc < 0:
+            continue
+        tri = loc_tri[it]
+        if loc_mesh[it] == 0:
+            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+            if inpA[tri] == 0 and stateA[i0] == 1 and stateA[i1] == 1 and stateA[i2] == 1:
+                _add_cone(accA, pc, ox, oy, oz, vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1],
+                          vA[i1, 2], vA[i2, 0], vA[i2, 1], vA[i2, 2])
+        else:
+            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+            if inpB[tri] == 0 and stateB[i0] == 1 and stateB[i1] == 1 and stateB[i2] == 1:
+                _add_cone(accB, pc, ox, oy, oz, vb[i0, 0], vb[i0, 1], vb[i0, 2], vb[i1, 0], vb[i1, 1],
+                          vb[i1, 2], vb[i2, 0], vb[i2, 1], vb[i2, 2])
+    # crossing triangles: inside parts of their edges
+    buf_s = np.empty(64)
+    buf_e = np.empty(64, np.int64)
+    buf_p = np.empty(64, np.int64)
+    buf_o = np.empty(64, np.int64)
+    for k in range(npair):
+        ta = pair_a[k]
+        if inpA[ta] == 1:
+            inpA[ta] = 2
+            _edge_inside_parts(vA, fA, ta, 0, nvA, stateA, idxA, item_piece, crossed, order, cr_s, cr_exit,
+                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
+        tb = pair_b[k]
+        if inpB[tb] == 1:
+            inpB[tb] = 2
+            _edge_inside_parts(vb, fB, tb, 1, nvB, stateB, idxB, item_piece, crossed, order, cr_s, cr_exit,
+                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
+    # intersection segments: the crossing points of one pair, contiguous in xpt; the
+    # segment runs along nA x nB on A (so A's inside part lies on its left) and back on B
+    g = 0
+    while g < nx:
+        k = xpt_pair[g]
+        h = g
+        while h < nx and xpt_pair[h] == k:
+            h += 1
+        pc = item_piece[k]
+        if h - g >= 2 and pc >= 0:
+            ta = pair_a[k]
+            tb = pair_b[k]
+            na0, na1, na2 = nA[ta, 0], nA[ta, 1], nA[ta, 2]
+            nb0 = R[0, 0] * nBb[tb, 0] + R[0, 1] * nBb[tb, 1] + R[0, 2] * nBb[tb, 2]
+            nb1 = R[1, 0] * nBb[tb, 0] + R[1, 1] * nBb[tb, 1] + R[1, 2] * nBb[tb, 2]
+            nb2 = R[2, 0] * nBb[tb, 0] + R[2, 1] * nBb[tb, 1] + R[2, 2] * nBb[tb, 2]
+            d0 = na1 * nb2 - na2 * nb1
+            d1 = na2 * nb0 - na0 * nb2
+            d2 = na0 * nb1 - na1 * nb0
+            lo = g
+            hi = g
+            slo = 1e300
+            shi = -1e300
+            for a in range(g, h):
+                s = xpt[a, 0] * d0 + xpt[a, 1] * d1 + xpt[a, 2] * d2
+                if s < slo:
+                    slo = s
+                    lo = a
+                if s > shi:
+                    shi = s
+                    hi = a
+            if hi != lo:
+                j0 = fA[ta, 0]
+                _add_cone(accA, pc, ox, oy, oz, vA[j0, 0], vA[j0, 1], vA[j0, 2], xpt[lo, 0], xpt[lo, 1],
+                          xpt[lo, 2], xpt[hi, 0], xpt[hi, 1], xpt[hi, 2])
+                j0 = fB[tb, 0]
+                _add_cone(accB, pc, ox, oy, oz, vb[j0, 0], vb[j0, 1], vb[j0, 2], xpt[hi, 0], xpt[hi, 1],
+                          xpt[hi, 2], xpt[lo, 0], xpt[lo, 1], xpt[lo, 2])
+        g = h
+    for k in range(npair):
+        inpA[pair_a[k]] = 0
+        inpB[pair_b[k]] = 0
+    return accA, accB
+
+
 @njit(cache=True)
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
@@ -762,26 +997,23 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     triangles, triangle pairs box-tested.
     Returns (number of pieces, status).
     """
-    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA) = A
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB) = B
+    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, wA) = A
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, wB) = B
     nvA = vA.shape[0]
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
     nfB = fB.shape[0]
-    vb = np.empty((nvB, 3))
-    vb_stamp = np.zeros(nvB, np.int8)
-    stateA = np.zeros(nvA, np.int8)   # 0 unknown, 1 inside B, 2 outside B
-    stateB = np.zeros(nvB, np.int8)   # 0 unknown, 1 inside A, 2 outside A
-    cap = 4 * (nfA + nfB) + 64
-    pair_a = np.empty(cap, np.int64)
-    pair_b = np.empty(cap, np.int64)
-    xpt = np.empty((cap, 3))          # crossing points, A frame
-    xpt_pair = np.empty(cap, np.int64)  # the triangle pair of that crossing
-    cr_key = np.empty(cap, np.int64)   # edge crossings: (mesh, lo vertex, hi vertex) key
-    cr_s = np.empty(cap)               # position along lo -> hi
-    cr_exit = np.empty(cap, np.int8)   # 1 if moving lo -> hi leaves the other solid here
-    cr_pair = np.empty(cap, np.int64)  # triangle pair that found it
-    cr_other = np.empty(cap, np.int64)  # the crossed triangle (other mesh)
+    # working memory (geometry.SCRATCH_FIELDS); a new generation invalidates the stamps
+    wA[0][0] += 1
+    wB[0][0] += 1
+    genB = wB[0][0]
+    vb, vb_stamp = wB[5], wB[4]
+    stateA = wA[1]                    # 0 unknown, 1 inside B, 2 outside B (0 between calls)
+    stateB = wB[1]                    # 0 unknown, 1 inside A, 2 outside A
+    wc = wA if nfA >= nfB else wB     # crossing buffers: cap >= 4 (nfA + nfB) + 64
+    pair_a, pair_b, xpt, xpt_pair = wc[14], wc[15], wc[16], wc[17]
+    cr_key, cr_s, cr_exit, cr_pair, cr_other = wc[18], wc[19], wc[20], wc[21], wc[22]
+    cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     mode = _cache_mode(R, t, meta)
     region = np.empty(6)
@@ -808,11 +1040,13 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     # --- 2. inside regions
     # guard against a flood that escapes (penetration deeper than the local model):
     # at most half of a mesh can lie inside the other one in a thin overlap
-    insA = np.empty(nvA, np.int64)
-    insB = np.empty(nvB, np.int64)
+    insA = wA[3]
+    insB = wB[3]
     diag[4] = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2), seedA, nsa, insA)
     diag[5] = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2), seedB, nsb, insB)
     if diag[4] < 0 or diag[5] < 0:
+        stateA[:] = 0
+        stateB[:] = 0
         return 0, STATUS_DEEP
     # inside vertices in index order: items are numbered as a scan of all vertices would
     insA = np.sort(insA[:diag[4]])
@@ -824,8 +1058,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     # vertices join their neighbours and the pairs of their triangles. Triangles are
     # never items themselves: one large triangle may carry two separate pieces.
     # idxA/idxB are read only where stateA/stateB == 1 (inside), so need no clearing.
-    idxA = np.empty(nvA, np.int64)
-    idxB = np.empty(nvB, np.int64)
+    idxA = wA[2]
+    idxB = wB[2]
     nitem = npair
     for k in range(ninA):
         idxA[insA[k]] = nitem
@@ -894,8 +1128,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     ekey = np.empty(nent, np.int64)
     # last key stored per triangle: drops most repeats before the sort (a triangle with
     # several inside vertices); the rest go after sorting
-    lastA = np.full(nfA, -1, np.int64)
-    lastB = np.full(nfB, -1, np.int64)
+    lastA = wA[9]                     # -1 between calls
+    lastB = wB[9]
     ne = 0
     for k in range(npair):
         pc = item_piece[k]
@@ -932,6 +1166,11 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                     lastB[tri] = key
                     ekey[ne] = key
                     ne += 1
+    for k in range(ne):
+        if (ekey[k] // nfmax) % 2 == 0:
+            lastA[ekey[k] % nfmax] = -1
+        else:
+            lastB[ekey[k] % nfmax] = -1
     ekey = np.sort(ekey[:ne])
     loc_tri = np.empty(ne, np.int64)
     loc_mesh = np.empty(ne, np.int8)
@@ -949,17 +1188,24 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         if loc_mesh[it] == 1:
             for e in range(3):
                 k = fB[loc_tri[it], e]
-                if vb_stamp[k] == 0:
+                if vb_stamp[k] != genB:
                     x, y, z = vBb[k, 0], vBb[k, 1], vBb[k, 2]
                     for i in range(3):
                         vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
-                    vb_stamp[k] = 1
+                    vb_stamp[k] = genB
     diag[6] = nloc
-    # --- 4. per piece: normal estimate, footprint, column integration
-    hit_cnt = np.zeros(grid_n * grid_n, np.int64)
-    hit_z = np.empty((grid_n * grid_n, MAX_HITS))
-    hit_s = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
-    hit_m = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
+    # --- 4. per piece: volume, centroid, normal; exact (grid_n <= 0) or column integration
+    exact = grid_n <= 0
+    if exact:
+        accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
+                                    crossed, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB,
+                                    idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
+                                    wA[10], wB[10])
+        grid_n = FALLBACK_GRID
+    hit_cnt = np.zeros(0, np.int64)       # column buffers, allocated when first needed
+    hit_z = np.empty((0, MAX_HITS))
+    hit_s = np.empty((0, MAX_HITS), np.int8)
+    hit_m = np.empty((0, MAX_HITS), np.int8)
     nrm = np.zeros((npiece, 3))
     for it in range(nloc):
         pc = piece[it]
@@ -982,152 +1228,178 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         nrm[pc, 2] += w * (ux * wy - uy * wx)
     out[:, :] = 0.0
     for pc in range(npiece):
-        nn = math.sqrt(nrm[pc, 0] ** 2 + nrm[pc, 1] ** 2 + nrm[pc, 2] ** 2)
-        if nn == 0.0:
-            continue
-        n = nrm[pc] / nn
-        # orthonormal (e1, e2, n), right-handed
-        if abs(n[0]) < 0.6:
-            e1 = np.array([0.0, -n[2], n[1]])
-        else:
-            e1 = np.array([n[2], 0.0, -n[0]])
-        e1 /= math.sqrt(e1 @ e1)
-        e2 = np.cross(n, e1)
-        # footprint: crossing points and inside vertices of this piece (scalar dot
-        # products: np.dot on 3-vectors is a BLAS call per point)
-        e10, e11, e12 = e1[0], e1[1], e1[2]
-        e20, e21, e22 = e2[0], e2[1], e2[2]
-        umin = 1e300
-        umax = -1e300
-        vmin = 1e300
-        vmax = -1e300
-        for k in range(nx):
-            if item_piece[xpt_pair[k]] == pc:
-                pu = xpt[k, 0] * e10 + xpt[k, 1] * e11 + xpt[k, 2] * e12
-                pv = xpt[k, 0] * e20 + xpt[k, 1] * e21 + xpt[k, 2] * e22
-                umin = min(umin, pu)
-                umax = max(umax, pu)
-                vmin = min(vmin, pv)
-                vmax = max(vmax, pv)
-        for it in range(nloc):
-            if piece[it] != pc:
+        columns = not exact
+        if exact:
+            vol = accA[pc, 0] + accB[pc, 0]
+            sv = accB[pc, 4:7] - accA[pc, 4:7]     # both sides' area vectors along n
+            nn = math.sqrt(sv @ sv)
+            if nn == 0.0:
                 continue
-            tri = loc_tri[it]
-            for e in range(3):
-                if loc_mesh[it] == 0:
-                    vi = fA[tri, e]
-                    if stateA[vi] != 1:
-                        continue
-                    px, py, pz = vA[vi, 0], vA[vi, 1], vA[vi, 2]
-                else:
-                    vi = fB[tri, e]
-                    if stateB[vi] != 1:
-                        continue
-                    px, py, pz = vb[vi, 0], vb[vi, 1], vb[vi, 2]
-                pu = px * e10 + py * e11 + pz * e12
-                pv = px * e20 + py * e21 + pz * e22
-                umin = min(umin, pu)
-                umax = max(umax, pu)
-                vmin = min(vmin, pv)
-                vmax = max(vmax, pv)
-        if umax <= umin or vmax <= vmin:
-            continue
-        pad_u = 0.02 * (umax - umin) + 1e-9
-        pad_v = 0.02 * (vmax - vmin) + 1e-9
-        gu = umin - pad_u
-        gv = vmin - pad_v
-        du = (umax - umin + 2 * pad_u) / grid_n
-        dv = (vmax - vmin + 2 * pad_v) / grid_n
-        hit_cnt[:] = 0
-        n0, n1, n2 = n[0], n[1], n[2]
-        for it in range(nloc):
-            if piece[it] != pc:
+            # a closed boundary has no net area vector (~1e-15 of it when all is well). A
+            # gap means the inside flood strayed (surfaces lying on each other, e.g. a
+            # plate's face on its head): the columns read only real crossings, so use them
+            sa = accA[pc, 4:7] + accB[pc, 4:7]
+            if math.sqrt(sa @ sa) > CLOSURE_TOL * nn:
+                columns = True
+            elif vol <= 0.0:
                 continue
-            tri = loc_tri[it]
-            if loc_mesh[it] == 0:
-                V = vA
-                i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
-                mid = 0
             else:
-                V = vb
-                i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
-                mid = 1
-            x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
-            x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
-            x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
-            ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
-            wx, wy, wz = x2 - x0, y2 - y0, z2 - z0
-            facing = (uy * wz - uz * wy) * n0 + (uz * wx - ux * wz) * n1 + (ux * wy - uy * wx) * n2
-            sense = 1 if facing > 0.0 else -1
-            if _raster(x0 * e10 + y0 * e11 + z0 * e12, x0 * e20 + y0 * e21 + z0 * e22, x0 * n0 + y0 * n1 + z0 * n2,
-                       x1 * e10 + y1 * e11 + z1 * e12, x1 * e20 + y1 * e21 + z1 * e22, x1 * n0 + y1 * n1 + z1 * n2,
-                       x2 * e10 + y2 * e11 + z2 * e12, x2 * e20 + y2 * e21 + z2 * e22, x2 * n0 + y2 * n1 + z2 * n2,
-                       sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
-                status = STATUS_OVERFLOW
-        vol = 0.0
-        mu = 0.0
-        mv = 0.0
-        mz = 0.0
-        ncell = 0
-        for i in range(grid_n):
-            pu = gu + (i + 0.5) * du
-            for j in range(grid_n):
-                cell = i * grid_n + j
-                m = hit_cnt[cell]
-                if m < 2:
+                n = sv / nn
+                c = (accA[pc, 1:4] + accB[pc, 1:4]) / vol
+                area = 0.5 * nn
+        if columns:
+            if hit_cnt.shape[0] == 0:
+                hit_cnt = np.zeros(grid_n * grid_n, np.int64)
+                hit_z = np.empty((grid_n * grid_n, MAX_HITS))
+                hit_s = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
+                hit_m = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
+            nn = math.sqrt(nrm[pc, 0] ** 2 + nrm[pc, 1] ** 2 + nrm[pc, 2] ** 2)
+            if nn == 0.0:
+                continue
+            n = nrm[pc] / nn
+            # orthonormal (e1, e2, n), right-handed
+            if abs(n[0]) < 0.6:
+                e1 = np.array([0.0, -n[2], n[1]])
+            else:
+                e1 = np.array([n[2], 0.0, -n[0]])
+            e1 /= math.sqrt(e1 @ e1)
+            e2 = np.cross(n, e1)
+            # footprint: crossing points and inside vertices of this piece (scalar dot
+            # products: np.dot on 3-vectors is a BLAS call per point)
+            e10, e11, e12 = e1[0], e1[1], e1[2]
+            e20, e21, e22 = e2[0], e2[1], e2[2]
+            umin = 1e300
+            umax = -1e300
+            vmin = 1e300
+            vmax = -1e300
+            for k in range(nx):
+                if item_piece[xpt_pair[k]] == pc:
+                    pu = xpt[k, 0] * e10 + xpt[k, 1] * e11 + xpt[k, 2] * e12
+                    pv = xpt[k, 0] * e20 + xpt[k, 1] * e21 + xpt[k, 2] * e22
+                    umin = min(umin, pu)
+                    umax = max(umax, pu)
+                    vmin = min(vmin, pv)
+                    vmax = max(vmax, pv)
+            for it in range(nloc):
+                if piece[it] != pc:
                     continue
-                # insertion sort by z
-                for a in range(1, m):
-                    zk = hit_z[cell, a]
-                    sk = hit_s[cell, a]
-                    mk = hit_m[cell, a]
-                    b = a - 1
-                    while b >= 0 and hit_z[cell, b] > zk:
-                        hit_z[cell, b + 1] = hit_z[cell, b]
-                        hit_s[cell, b + 1] = hit_s[cell, b]
-                        hit_m[cell, b + 1] = hit_m[cell, b]
-                        b -= 1
-                    hit_z[cell, b + 1] = zk
-                    hit_s[cell, b + 1] = sk
-                    hit_m[cell, b + 1] = mk
-                first_a = 0
-                first_b = 0
-                for a in range(m):
-                    if hit_m[cell, a] == 0 and first_a == 0:
-                        first_a = hit_s[cell, a]
-                    if hit_m[cell, a] == 1 and first_b == 0:
-                        first_b = hit_s[cell, a]
-                if first_a == 0 or first_b == 0:
-                    continue
-                in_a = first_a > 0   # first crossing is an exit: the column starts inside
-                in_b = first_b > 0
-                zp = hit_z[cell, 0]
-                length = 0.0
-                zmom = 0.0
-                for a in range(m):
-                    z = hit_z[cell, a]
-                    if in_a and in_b:
-                        length += z - zp
-                        zmom += 0.5 * (z * z - zp * zp)
-                    if hit_m[cell, a] == 0:
-                        in_a = hit_s[cell, a] < 0
+                tri = loc_tri[it]
+                for e in range(3):
+                    if loc_mesh[it] == 0:
+                        vi = fA[tri, e]
+                        if stateA[vi] != 1:
+                            continue
+                        px, py, pz = vA[vi, 0], vA[vi, 1], vA[vi, 2]
                     else:
-                        in_b = hit_s[cell, a] < 0
-                    zp = z
-                if length > 0.0:
-                    pv = gv + (j + 0.5) * dv
-                    vol += length
-                    mu += pu * length
-                    mv += pv * length
-                    mz += zmom
-                    ncell += 1
-        if vol <= 0.0:
-            continue
-        cu = mu / vol
-        cv = mv / vol
-        cz = mz / vol
-        vol *= du * dv
-        c = cu * e1 + cv * e2 + cz * n
+                        vi = fB[tri, e]
+                        if stateB[vi] != 1:
+                            continue
+                        px, py, pz = vb[vi, 0], vb[vi, 1], vb[vi, 2]
+                    pu = px * e10 + py * e11 + pz * e12
+                    pv = px * e20 + py * e21 + pz * e22
+                    umin = min(umin, pu)
+                    umax = max(umax, pu)
+                    vmin = min(vmin, pv)
+                    vmax = max(vmax, pv)
+            if umax <= umin or vmax <= vmin:
+                continue
+            pad_u = 0.02 * (umax - umin) + 1e-9
+            pad_v = 0.02 * (vmax - vmin) + 1e-9
+            gu = umin - pad_u
+            gv = vmin - pad_v
+            du = (umax - umin + 2 * pad_u) / grid_n
+            dv = (vmax - vmin + 2 * pad_v) / grid_n
+            hit_cnt[:] = 0
+            n0, n1, n2 = n[0], n[1], n[2]
+            for it in range(nloc):
+                if piece[it] != pc:
+                    continue
+                tri = loc_tri[it]
+                if loc_mesh[it] == 0:
+                    V = vA
+                    i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+                    mid = 0
+                else:
+                    V = vb
+                    i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+                    mid = 1
+                x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
+                x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
+                x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
+                ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
+                wx, wy, wz = x2 - x0, y2 - y0, z2 - z0
+                facing = (uy * wz - uz * wy) * n0 + (uz * wx - ux * wz) * n1 + (ux * wy - uy * wx) * n2
+                sense = 1 if facing > 0.0 else -1
+                if _raster(x0 * e10 + y0 * e11 + z0 * e12, x0 * e20 + y0 * e21 + z0 * e22, x0 * n0 + y0 * n1 + z0 * n2,
+                           x1 * e10 + y1 * e11 + z1 * e12, x1 * e20 + y1 * e21 + z1 * e22, x1 * n0 + y1 * n1 + z1 * n2,
+                           x2 * e10 + y2 * e11 + z2 * e12, x2 * e20 + y2 * e21 + z2 * e22, x2 * n0 + y2 * n1 + z2 * n2,
+                           sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
+                    status = STATUS_OVERFLOW
+            vol = 0.0
+            mu = 0.0
+            mv = 0.0
+            mz = 0.0
+            ncell = 0
+            for i in range(grid_n):
+                pu = gu + (i + 0.5) * du
+                for j in range(grid_n):
+                    cell = i * grid_n + j
+                    m = hit_cnt[cell]
+                    if m < 2:
+                        continue
+                    # insertion sort by z
+                    for a in range(1, m):
+                        zk = hit_z[cell, a]
+                        sk = hit_s[cell, a]
+                        mk = hit_m[cell, a]
+                        b = a - 1
+                        while b >= 0 and hit_z[cell, b] > zk:
+                            hit_z[cell, b + 1] = hit_z[cell, b]
+                            hit_s[cell, b + 1] = hit_s[cell, b]
+                            hit_m[cell, b + 1] = hit_m[cell, b]
+                            b -= 1
+                        hit_z[cell, b + 1] = zk
+                        hit_s[cell, b + 1] = sk
+                        hit_m[cell, b + 1] = mk
+                    first_a = 0
+                    first_b = 0
+                    for a in range(m):
+                        if hit_m[cell, a] == 0 and first_a == 0:
+                            first_a = hit_s[cell, a]
+                        if hit_m[cell, a] == 1 and first_b == 0:
+                            first_b = hit_s[cell, a]
+                    if first_a == 0 or first_b == 0:
+                        continue
+                    in_a = first_a > 0   # first crossing is an exit: the column starts inside
+                    in_b = first_b > 0
+                    zp = hit_z[cell, 0]
+                    length = 0.0
+                    zmom = 0.0
+                    for a in range(m):
+                        z = hit_z[cell, a]
+                        if in_a and in_b:
+                            length += z - zp
+                            zmom += 0.5 * (z * z - zp * zp)
+                        if hit_m[cell, a] == 0:
+                            in_a = hit_s[cell, a] < 0
+                        else:
+                            in_b = hit_s[cell, a] < 0
+                        zp = z
+                    if length > 0.0:
+                        pv = gv + (j + 0.5) * dv
+                        vol += length
+                        mu += pu * length
+                        mv += pv * length
+                        mz += zmom
+                        ncell += 1
+            if vol <= 0.0:
+                continue
+            cu = mu / vol
+            cv = mv / vol
+            cz = mz / vol
+            vol *= du * dv
+            c = cu * e1 + cv * e2 + cz * n
+            area = ncell * du * dv
         # --- 5. closest points on each surface to the centroid
         best1 = 1e300
         best2 = 1e300
@@ -1184,7 +1456,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         out[pc, 7:10] = p2
         out[pc, 10:13] = nc
         out[pc, 13] = x
-        out[pc, 14] = ncell * du * dv
+        out[pc, 14] = area
     # compact: drop empty pieces
     k = 0
     for pc in range(npiece):
@@ -1194,4 +1466,6 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
             k += 1
     for pc in range(k, npiece):
         out[pc, :] = 0.0
+    _rest(stateA, seedA, nsa, insA)
+    _rest(stateB, seedB, nsb, insB)
     return k, status
