@@ -1,7 +1,7 @@
 """Contact cost: the condyle-in-socket pair (ball ~5k triangles, socket ~10k, 0.05 mm
 overlap). Prints the median microseconds of one `overlap_pieces` evaluation (full tree
-descent, and with the descent cache of a nearby earlier call reused; exact overlap, the
-default, and the older 48 x 48 column grid) and, in the same run, of one python-fcl
+descent, and with the descent cache of an earlier call reused, recorded 0.002 and 0.02 mm
+away; exact overlap, the default, and the older 48 x 48 column grid) and, in the same run, of one python-fcl
 all-contacts collide() on the same pair.
 
     python benchmarks/contact.py
@@ -34,14 +34,19 @@ def main():
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
         for grid in (0, 48):
             us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *new_leaf_cache()))
-            cache = new_leaf_cache(0.05)
-            overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache)     # records the leaf pairs
-            us_c = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache))
+            cached = []
+            for moved in (0.002, 0.02):      # mm the socket moved since the cache was recorded
+                cache = new_leaf_cache(0.05)
+                overlap_pieces(aa, bb, np.eye(3), t + [moved, 0, 0], grid, out, diag, 0, *cache)  # records
+                cached.append(median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache)))
+            overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache)
+            tested = diag[7]
             overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *new_leaf_cache())
             print(f"overlap {overlap:.2f} mm, {'exact' if grid == 0 else f'grid {grid}':>7s}: {us:8.1f} us per "
-                  f"evaluation ({us_c:7.1f} us with the descent cache reused), V = {out[0, 0]:.7f} mm^3, "
-                  f"x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, leaf pairs {diag[1]}, triangle pairs "
-                  f"cached {int(cache[1][0])}, crossing {diag[2]}, local tris {diag[6]}")
+                  f"evaluation; descent cache reused {cached[0]:7.1f} us (moved 0.002 mm), {cached[1]:7.1f} us "
+                  f"(0.02 mm: {tested} of {int(cache[1][0])} recorded triangle pairs tested); "
+                  f"V = {out[0, 0]:.7f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, leaf pairs {diag[1]}, "
+                  f"crossing pairs {diag[2]}, local tris {diag[6]}")
     ma = fcl_bvh(ball.vertices, ball.faces)
     mb = fcl_bvh(sock.vertices, sock.faces)
     oa = fcl.CollisionObject(ma, fcl.Transform(np.eye(3), [0, 0, -0.35]))

@@ -147,7 +147,7 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
                                                     "subdivisions": 3}))
     A, B = ball.arrays(), sock.arrays()
     leaves, meta = new_leaf_cache(0.05)
-    rebuilt = reused = 0
+    rebuilt = reused = skipped = 0
     for k in range(40):
         R = Rotation.from_rotvec([0.0004 * k, -0.0002 * k, 0.0001 * k]).as_matrix()
         t = np.array([0.0008 * k, -0.0004 * k, 0.36 + 0.0002 * k])      # socket frame in the ball's
@@ -162,12 +162,14 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
         assert d1[2] == d0[2]
         if np.array_equal(before[1], meta[11:14]) and before[0] >= 0:
             reused += 1
-            # no tree descended: only the recorded candidate triangle pairs are box-tested
-            assert d1[0] == 0 and d1[7] == meta[0] > 0
+            # no tree descended: only the recorded candidate triangle pairs are box-tested,
+            # those nearer than B has moved since the recording (the rest cannot touch)
+            assert d1[0] == 0 and 0 < d1[7] <= meta[0]
+            skipped = max(skipped, meta[0] - d1[7])
         else:
             rebuilt += 1
             assert d1[1] >= d0[1]     # the plain descent's leaf pairs and those near them
-    assert reused >= 20 and rebuilt >= 4
+    assert reused >= 20 and rebuilt >= 4 and skipped > 0
 
 
 def _boolean(ma, pa, mb, pb):

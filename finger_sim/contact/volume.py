@@ -168,9 +168,10 @@ def _obb_disjoint(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22,
 
 
 @njit(cache=True)
-def _edge_axes_apart(gap, p, q, n):
-    """True if, along one of the in-plane edge normals of triangle p (3x3 rows, unit normal
-    n), triangles p and q are more than `gap` apart: their distance is then > gap."""
+def _edge_axes_gap(p, q, n):
+    """Largest gap between triangles p and q (3x3 rows) along the in-plane edge normals of
+    p (unit normal n): a lower bound of their distance (projection is 1-Lipschitz)."""
+    best = 0.0
     for k in range(3):
         ex = p[(k + 1) % 3, 0] - p[k, 0]
         ey = p[(k + 1) % 3, 1] - p[k, 1]
@@ -192,21 +193,34 @@ def _edge_axes_apart(gap, p, q, n):
             phi = max(phi, dp)
             qlo = min(qlo, dq)
             qhi = max(qhi, dq)
-        if qlo > phi + gap or qhi < plo - gap:
-            return True
-    return False
+        best = max(best, qlo - phi, plo - qhi)
+    return best
 
 
 @njit(cache=True)
-def _triangles_apart(gap, vA, fA, ta, nA, vb, fB, tb, nb, tv):
-    """Separating-axis bound on the recording: a triangle pair more than `gap` apart along
-    an in-plane edge normal of either triangle cannot touch while B moves less than gap
-    (conforming surfaces overlap along their normals, so most interior pairs go here)."""
+def _triangle_gap(vA, fA, ta, nA, vb, fB, tb, nb, tv):
+    """Lower bound of the distance between A's triangle ta and B's tb (A frame): the largest
+    separation along the two normals and the six in-plane edge normals. A pair this far
+    apart cannot touch while B moves less than that; conforming surfaces overlap along
+    their normals, so interior pairs of a contact patch are told apart by the edge axes."""
     for j in range(3):
         for i in range(3):
             tv[j, i] = vA[fA[ta, j], i]
             tv[3 + j, i] = vb[fB[tb, j], i]
-    return _edge_axes_apart(gap, tv[:3], tv[3:], nA[ta]) or _edge_axes_apart(gap, tv[3:], tv[:3], nb)
+    g = 0.0
+    for side in range(2):
+        o = 3 * side                     # the triangle whose plane separates
+        m = 3 - o
+        n = nA[ta] if side == 0 else nb
+        lo = 1e300
+        hi = -1e300
+        for j in range(3):
+            d = ((tv[m + j, 0] - tv[o, 0]) * n[0] + (tv[m + j, 1] - tv[o, 1]) * n[1] +
+                 (tv[m + j, 2] - tv[o, 2]) * n[2])
+            lo = min(lo, d)
+            hi = max(hi, d)
+        g = max(g, lo, -hi)
+    return max(g, _edge_axes_gap(tv[:3], tv[3:], nA[ta]), _edge_axes_gap(tv[3:], tv[:3], nb))
 
 
 @njit(cache=True)
@@ -459,7 +473,7 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
-             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, region):
+             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, region, moved):
     """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
@@ -467,12 +481,13 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     `margin`, recording in `tris` (DFS order; -1 if it overflows) every triangle pair
     (slots in tri_order) of the leaf pairs reached whose boxes overlap with B's grown by
     the margin, unless B's triangle lies wholly beyond the margin on one side of A's
-    triangle's plane (moving < margin it cannot cross it); only the pairs the plain
-    descent reaches are tested; `region` (6,) receives the box (B frame) of the B leaves
-    reached, whose motion the cache's validity check bounds. CACHE_USE: no
-    descent; the first `ntris_in` recorded triangle pairs (a superset of the touching
-    ones while B moved < margin) are tested in the same order, so the result is the
-    same as the plain descent's.
+    triangle's plane or along another separating axis (moving < margin it cannot cross
+    it), with that separation (`_triangle_gap`); only the pairs the plain descent reaches
+    are tested; `region` (6,) receives the box (B frame) of the B leaves reached, whose
+    motion the cache's validity check bounds. CACHE_USE: no descent; of the first
+    `ntris_in` recorded triangle pairs (a superset of the touching ones while B moved
+    < margin) those nearer than B has `moved` since are tested, in the same order, so the
+    result is the same as the plain descent's.
     One loop takes the next triangle pair, from the list or from the leaf pair being
     walked, so the exact test exists once; everything is written out because a helper
     taking arrays costs reference counting per call in this loop.
@@ -510,6 +525,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     kc = 0
     nrec = 0
     grow = margin if build else 0.0
+    moved_nm = int(math.ceil(moved * 1e6)) + 1
     in_leaf = False                   # walking the triangle pairs of leaf pair (ia, ib)
     touching = True
     ka = 0
@@ -522,9 +538,11 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         if use:
             if kc >= ntris_in:
                 break
-            ka = tris[kc, 0]
-            kb = tris[kc, 1]
             kc += 1
+            if tris[kc - 1, 2] > moved_nm:
+                continue    # farther apart than B has moved since the recording: cannot touch
+            ka = tris[kc - 1, 0]
+            kb = tris[kc - 1, 1]
         elif in_leaf:
             kb += 1
             if kb >= kb_end:
@@ -644,12 +662,13 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             da2 = (vb[j2, 0] - vA[i0, 0]) * na0 + (vb[j2, 1] - vA[i0, 1]) * na1 + (vb[j2, 2] - vA[i0, 2]) * na2
             if min(da0, da1, da2) > grow or max(da0, da1, da2) < -grow:
                 pass        # beyond the margin on one side of A's plane: not recorded
-            elif _triangles_apart(grow, vA, fA, ta, nA, vb, fB, tb, tnrm[kb], tv):
-                pass        # beyond the margin along an edge normal: not recorded
             elif nrec >= 0 and nrec < tris.shape[0]:
-                tris[nrec, 0] = ka
-                tris[nrec, 1] = kb
-                nrec += 1
+                gap = _triangle_gap(vA, fA, ta, nA, vb, fB, tb, tnrm[kb], tv)
+                if gap <= grow:     # else beyond the margin along a separating axis
+                    tris[nrec, 0] = ka
+                    tris[nrec, 1] = kb
+                    tris[nrec, 2] = int(gap * 1e6)     # nm, rounded down: still a lower bound
+                    nrec += 1
             else:
                 nrec = -1
             if not touching:
@@ -744,14 +763,16 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
 
 @njit(cache=True)
 def _cache_mode(R, t, meta):
-    """CACHE_USE if the recorded triangle pairs still cover every touching one: no point of
-    the recorded part of B (a ball of radius meta[17] about meta[14:17], B frame) moved more
-    than the margin in A's frame since the recording pose (meta[2:11] R, meta[11:14] t)."""
+    """(mode, moved): CACHE_USE if the recorded triangle pairs still cover every touching
+    one: no point of the recorded part of B (a ball of radius meta[17] about meta[14:17], B
+    frame) moved more than the margin in A's frame since the recording pose (meta[2:11] R,
+    meta[11:14] t); `moved` bounds that motion (mm), so only the recorded pairs nearer than
+    it need a test."""
     margin = meta[1]
     if margin <= 0.0:
-        return CACHE_OFF
+        return CACHE_OFF, 0.0
     if meta[0] < 0.0:
-        return CACHE_BUILD
+        return CACHE_BUILD, 0.0
     dr = 0.0
     for i in range(3):
         for j in range(3):
@@ -764,9 +785,10 @@ def _cache_mode(R, t, meta):
         for j in range(3):
             d += (R[i, j] - meta[2 + 3 * i + j]) * meta[14 + j]
         dc += d * d
-    if math.sqrt(dc) + dr * meta[17] <= margin:
-        return CACHE_USE
-    return CACHE_BUILD
+    moved = math.sqrt(dc) + dr * meta[17]
+    if moved <= margin:
+        return CACHE_USE, moved
+    return CACHE_BUILD, 0.0
 
 
 @njit(cache=True)
@@ -797,11 +819,12 @@ def _cache_store(B, R, t, nrec, region, meta):
 
 def new_leaf_cache(margin=0.0, capacity=200000):
     """(tris, meta) for `overlap_pieces`: the recorded candidate triangle pairs of one mesh
-    pair and their pose. margin (mm) 0 turns the cache off."""
+    pair (tri_order slots of A and B, and a lower bound of their distance in nm) and their
+    pose. margin (mm) 0 turns the cache off."""
     meta = np.zeros(CACHE_META)
     meta[0] = -1.0
     meta[1] = margin
-    return np.zeros((capacity if margin > 0 else 1, 2), np.int32), meta
+    return np.zeros((capacity if margin > 0 else 1, 3), np.int32), meta
 
 
 @njit(cache=True, inline="always")
@@ -1015,13 +1038,13 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cr_key, cr_s, cr_exit, cr_pair, cr_other = wc[18], wc[19], wc[20], wc[21], wc[22]
     cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
-    mode = _cache_mode(R, t, meta)
+    mode, moved = _cache_mode(R, t, meta)
     region = np.empty(6)
     region[:3] = 1e300
     region[3:] = -1e300
     npair, nx, ncr, nvisit, nleaf, status, nrec, ntest = _descend(
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
-        mode, leaves, int(meta[0]), meta[1], region)
+        mode, leaves, int(meta[0]), meta[1], region, moved)
     if mode == CACHE_BUILD:
         _cache_store(B, R, t, nrec, region, meta)
     diag[0] = nvisit
