@@ -56,11 +56,12 @@ def _tri_box(ax, ay, az, bx, by, bz, cx, cy, cz):
             max(ax, bx, cx), max(ay, by, cy), max(az, bz, cz))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _seg_tri(px, py, pz, qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Segment p->q against triangle abc. Returns (hit, s, x, y, z) with s the segment parameter.
 
-    Scalars in and out: array views here cost reference counting in the hot loop."""
+    Scalars in and out: array views here cost reference counting in the hot loop; inlined,
+    as a call per edge cost a third of the contact time."""
     dx, dy, dz = qx - px, qy - py, qz - pz
     e1x, e1y, e1z = bx - ax, by - ay, bz - az
     e2x, e2y, e2z = cx - ax, cy - ay, cz - az
@@ -89,7 +90,7 @@ def _seg_tri(px, py, pz, qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return True, s, px + s * dx, py + s * dy, pz + s * dz
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _obb_disjoint(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22,
                   u00, u01, u02, u10, u11, u12, u20, u21, u22, ha0, ha1, ha2, hb0, hb1, hb2):
     """True if box A (axes a, half extents ha) and box B (axes u, half extents hb, centre
@@ -223,7 +224,7 @@ def _triangle_gap(vA, fA, ta, nA, vb, fB, tb, nb, tv):
     return max(g, _edge_axes_gap(tv[:3], tv[3:], nA[ta]), _edge_axes_gap(tv[3:], tv[:3], nb))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     """Closest point to p on triangle abc as barycentric weights (wa, wb, wc); no allocation."""
     abx, aby, abz = bx - ax, by - ay, bz - az
@@ -261,7 +262,7 @@ def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return 1.0 - v - w, v, w
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _find(parent, i):
     while parent[i] != i:
         parent[i] = parent[parent[i]]
@@ -269,7 +270,7 @@ def _find(parent, i):
     return i
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _union(parent, i, j):
     ri = _find(parent, i)
     rj = _find(parent, j)
@@ -280,7 +281,7 @@ def _union(parent, i, j):
             parent[ri] = rj
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _record(mesh, pi, qi, nv, s, leaving):
     """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
@@ -300,7 +301,7 @@ def _rest(state, seeds, nseed, inside):
         state[inside[k]] = 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _has_key(sorted_keys, key):
     i = np.searchsorted(sorted_keys, key)
     return i < sorted_keys.shape[0] and sorted_keys[i] == key
