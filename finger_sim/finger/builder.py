@@ -395,6 +395,10 @@ def _rest_pose_lengths(scene, finger, assembly, lm, source):
         return
     if mode not in ("rest_pose", "range"):
         raise SpecError([f"{source}: rest_lengths.mode: found {mode!r}; expected extended, rest_pose or range"])
+    todo = [name for name, e in scene["elements"].items()
+            if e.get("type") == "ligament" and name != "fdp" and name not in scene.get("_explicit_rest", ())]
+    if not todo:
+        return      # every ligament has its own rest length (the estimates file): no posing needed
     pose = {"pip": float(rl.get("pip", 30.0)), "dip": float(rl.get("dip", 15.0))}
     rest = _posed_lengths(scene, _pose_transforms(scene, assembly, lm, pose, source))
     longest = dict(rest)
@@ -409,9 +413,8 @@ def _rest_pose_lengths(scene, finger, assembly, lm, source):
             L = _posed_lengths(scene, _pose_transforms(scene, assembly, lm,
                                                        {j: s * a for j, a in end.items()}, source))
             longest = {name: max(longest[name], L[name]) for name in L}
-    for name, e in scene["elements"].items():
-        if e.get("type") != "ligament" or name == "fdp" or name in scene.get("_explicit_rest", ()):
-            continue
+    for name in todo:
+        e = scene["elements"][name]
         l_rest, l_max = rest[name], longest[name]
         if mode == "range" and l_max > l_rest * (1.0 + 1e-6):
             e["eps_star"], e["rest_length"] = estimate_parameters(l_rest, l_max)
