@@ -1,4 +1,5 @@
 """Penetration volume, centroid, closest points: against closed forms and mesh booleans."""
+import functools
 import math
 
 import numpy as np
@@ -19,11 +20,16 @@ def lens_volume(r1, r2, d):
                                            + 6 * r1 * r2 - 3 * r1 * r1) / (12 * d)
 
 
-def boolean_volume(ma, pa, mb, pb):
+def boolean_intersection(ma, pa, mb, pb):
+    """The two posed meshes' intersection by manifold3d (the independent reference)."""
     a, b = ma.copy(), mb.copy()
     a.apply_transform(pa)
     b.apply_transform(pb)
-    return trimesh.boolean.intersection([a, b], engine="manifold").volume
+    return trimesh.boolean.intersection([a, b], engine="manifold")
+
+
+def boolean_volume(ma, pa, mb, pb):
+    return boolean_intersection(ma, pa, mb, pb).volume
 
 
 @pytest.fixture(scope="module")
@@ -172,13 +178,7 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
     assert reused >= 20 and rebuilt >= 4 and skipped > 0
 
 
-def _boolean(ma, pa, mb, pb):
-    a, b = ma.copy(), mb.copy()
-    a.apply_transform(pa)
-    b.apply_transform(pb)
-    return trimesh.boolean.intersection([a, b], engine="manifold")
-
-
+@functools.cache
 def _exact_cases():
     from finger_sim.compile import primitive_mesh
     ball = trimesh.creation.icosphere(subdivisions=4, radius=5.0)
@@ -210,7 +210,7 @@ def test_exact_overlap_is_the_polyhedral_intersection(case):
     (manifold3d, an independent computation) to round-off, on concave meshes and on
     several pieces alike."""
     ma, pa, mb, pb = _exact_cases()[case]
-    ref = _boolean(ma, pa, mb, pb)
+    ref = boolean_intersection(ma, pa, mb, pb)
     pieces = penetration_pieces(ma, pa, mb, pb)
     V = sum(p.volume for p in pieces)
     c = sum(p.volume * p.centroid for p in pieces) / V

@@ -31,6 +31,8 @@ import math
 import numpy as np
 from numba import njit
 
+from .geometry import SCRATCH_FIELDS
+
 PIECE_COLS = 15         # V, c, p1, p2, n, x, footprint area
 MAX_PIECES = 16
 MAX_HITS = 12           # surface crossings kept per column
@@ -44,6 +46,13 @@ CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
 CACHE_META = 18         # [n recorded (-1 none), margin, R0 (9), t0 (3), region centre (3), radius]
+
+# slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
+(S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
+ S_PAIR_A, S_PAIR_B, S_XPT, S_XPT_PAIR, S_CR_KEY, S_CR_S, S_CR_EXIT, S_CR_PAIR, S_CR_OTHER) = (
+    SCRATCH_FIELDS.index(n) for n in (
+        "gen", "state", "idx", "ins", "vstamp", "vx", "fstamp", "fbox", "fn", "last", "flag", "nstamp", "nc",
+        "nax", "pair_a", "pair_b", "xpt", "xpt_pair", "cr_key", "cr_s", "cr_exit", "cr_pair", "cr_other"))
 
 STATUS_OK = 0
 STATUS_OVERFLOW = 1     # a scratch buffer filled up: result incomplete
@@ -511,11 +520,11 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     # Triangle data is indexed by slot in tri_order, so a leaf's entries are contiguous.
     use = mode == CACHE_USE
     build = mode == CACHE_BUILD
-    genA = wA[0][0]
-    genB = wB[0][0]
-    bstamp, bc, bu = wB[11], wB[12], wB[13]
-    tstamp, tbox, tnrm = wB[6], wB[7], wB[8]
-    astamp, abox = wA[6], wA[7]
+    genA = wA[S_GEN][0]
+    genB = wB[S_GEN][0]
+    bstamp, bc, bu = wB[S_NSTAMP], wB[S_NC], wB[S_NAX]
+    tstamp, tbox, tnrm = wB[S_FSTAMP], wB[S_FBOX], wB[S_FN]
+    astamp, abox = wA[S_FSTAMP], wA[S_FBOX]
     nvisit = 0
     nleaf = 0
     stack = np.empty((4096, 2), np.int64)
@@ -1009,6 +1018,31 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
 
 
 @njit(cache=True)
+def _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB):
+    """Twice the area-weighted normal of piece pc's local triangles, B's minus A's: the
+    direction the columns of `overlap_pieces` run along."""
+    nrm = np.zeros(3)
+    for it in range(nloc):
+        if piece[it] != pc:
+            continue
+        tri = loc_tri[it]
+        if loc_mesh[it] == 0:
+            V = vA
+            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+            w = -1.0
+        else:
+            V = vb
+            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+            w = 1.0
+        ux, uy, uz = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
+        wx, wy, wz = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
+        nrm[0] += w * (uy * wz - uz * wy)
+        nrm[1] += w * (uz * wx - ux * wz)
+        nrm[2] += w * (ux * wy - uy * wx)
+    return nrm
+
+
+@njit(cache=True)
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
@@ -1028,15 +1062,16 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     nfA = fA.shape[0]
     nfB = fB.shape[0]
     # working memory (geometry.SCRATCH_FIELDS); a new generation invalidates the stamps
-    wA[0][0] += 1
-    wB[0][0] += 1
-    genB = wB[0][0]
-    vb, vb_stamp = wB[5], wB[4]
-    stateA = wA[1]                    # 0 unknown, 1 inside B, 2 outside B (0 between calls)
-    stateB = wB[1]                    # 0 unknown, 1 inside A, 2 outside A
+    wA[S_GEN][0] += 1
+    wB[S_GEN][0] += 1
+    genB = wB[S_GEN][0]
+    vb, vb_stamp = wB[S_VX], wB[S_VSTAMP]
+    stateA = wA[S_STATE]              # 0 unknown, 1 inside B, 2 outside B (0 between calls)
+    stateB = wB[S_STATE]              # 0 unknown, 1 inside A, 2 outside A
     wc = wA if nfA >= nfB else wB     # crossing buffers: cap >= 4 (nfA + nfB) + 64
-    pair_a, pair_b, xpt, xpt_pair = wc[14], wc[15], wc[16], wc[17]
-    cr_key, cr_s, cr_exit, cr_pair, cr_other = wc[18], wc[19], wc[20], wc[21], wc[22]
+    pair_a, pair_b, xpt, xpt_pair = wc[S_PAIR_A], wc[S_PAIR_B], wc[S_XPT], wc[S_XPT_PAIR]
+    cr_key, cr_s, cr_exit = wc[S_CR_KEY], wc[S_CR_S], wc[S_CR_EXIT]
+    cr_pair, cr_other = wc[S_CR_PAIR], wc[S_CR_OTHER]
     cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     mode, moved = _cache_mode(R, t, meta)
@@ -1064,8 +1099,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     # --- 2. inside regions
     # guard against a flood that escapes (penetration deeper than the local model):
     # at most half of a mesh can lie inside the other one in a thin overlap
-    insA = wA[3]
-    insB = wB[3]
+    insA = wA[S_INS]
+    insB = wB[S_INS]
     diag[4] = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2), seedA, nsa, insA)
     diag[5] = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2), seedB, nsb, insB)
     if diag[4] < 0 or diag[5] < 0:
@@ -1082,8 +1117,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     # vertices join their neighbours and the pairs of their triangles. Triangles are
     # never items themselves: one large triangle may carry two separate pieces.
     # idxA/idxB are read only where stateA/stateB == 1 (inside), so need no clearing.
-    idxA = wA[2]
-    idxB = wB[2]
+    idxA = wA[S_IDX]
+    idxB = wB[S_IDX]
     nitem = npair
     for k in range(ninA):
         idxA[insA[k]] = nitem
@@ -1152,8 +1187,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     ekey = np.empty(nent, np.int64)
     # last key stored per triangle: drops most repeats before the sort (a triangle with
     # several inside vertices); the rest go after sorting
-    lastA = wA[9]                     # -1 between calls
-    lastB = wB[9]
+    lastA = wA[S_LAST]                # -1 between calls
+    lastB = wB[S_LAST]
     ne = 0
     for k in range(npair):
         pc = item_piece[k]
@@ -1224,32 +1259,12 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
                                     crossed, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB,
                                     idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
-                                    wA[10], wB[10])
+                                    wA[S_FLAG], wB[S_FLAG])
         grid_n = FALLBACK_GRID
     hit_cnt = np.zeros(0, np.int64)       # column buffers, allocated when first needed
     hit_z = np.empty((0, MAX_HITS))
     hit_s = np.empty((0, MAX_HITS), np.int8)
     hit_m = np.empty((0, MAX_HITS), np.int8)
-    nrm = np.zeros((npiece, 3))
-    for it in range(nloc):
-        pc = piece[it]
-        if pc < 0:
-            continue
-        tri = loc_tri[it]
-        if loc_mesh[it] == 0:
-            V = vA
-            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
-            w = -1.0
-        else:
-            V = vb
-            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
-            w = 1.0
-        ux, uy, uz = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
-        wx, wy, wz = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
-        # 2 * area * outward normal
-        nrm[pc, 0] += w * (uy * wz - uz * wy)
-        nrm[pc, 1] += w * (uz * wx - ux * wz)
-        nrm[pc, 2] += w * (ux * wy - uy * wx)
     out[:, :] = 0.0
     for pc in range(npiece):
         columns = not exact
@@ -1277,10 +1292,11 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                 hit_z = np.empty((grid_n * grid_n, MAX_HITS))
                 hit_s = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
                 hit_m = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
-            nn = math.sqrt(nrm[pc, 0] ** 2 + nrm[pc, 1] ** 2 + nrm[pc, 2] ** 2)
+            nrm = _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB)
+            nn = math.sqrt(nrm @ nrm)
             if nn == 0.0:
                 continue
-            n = nrm[pc] / nn
+            n = nrm / nn
             # orthonormal (e1, e2, n), right-handed
             if abs(n[0]) < 0.6:
                 e1 = np.array([0.0, -n[2], n[1]])
