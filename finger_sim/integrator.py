@@ -98,6 +98,9 @@ class Integrator:
         self.n_newton = 0
         self.n_contact_fd = 0   # finite-difference contact stiffnesses (jacobian: hybrid)
         self._Jc = 0.0
+        self._Kc = None         # K_fd - K_normal of the last contact-stiffness refresh
+        self._Kc_age = 0        # steps since that refresh
+        self.stiffness_every = int(cfg.get("stiffness_every", 1))
 
     # --- state <-> vector
     def pack(self, v, w):
@@ -146,15 +149,20 @@ class Integrator:
     def _contact_correction(self, state, dt):
         """theta^2 dt (K_fd - K_normal): the contact stiffness by finite differences of each
         pair (with the geometric stiffness of turning normals, which the analytic normal-only
-        term lacks) in place of the analytic one; kept for the Newton iterations of a step."""
-        x, q = state[0], state[1]
-        a = self.assembler
-        K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
-                    - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
-        K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth,
-                                 caches=self.caches)
-        self.n_contact_fd += 1
-        return self.theta ** 2 * dt * (K_fd - K_normal)
+        term lacks) in place of the analytic one; kept for the Newton iterations of a step,
+        and for the next stiffness_every - 1 steps unless one fails (it changes with the
+        pose far more slowly than the force, and costs ~6 pair evaluations per body)."""
+        if self._Kc is None or self._Kc_age >= self.stiffness_every:
+            x, q = state[0], state[1]
+            a = self.assembler
+            K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
+                        - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
+            K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth,
+                                     caches=self.caches)
+            self.n_contact_fd += 1
+            self._Kc, self._Kc_age = K_fd - K_normal, 0
+        self._Kc_age += 1
+        return self.theta ** 2 * dt * self._Kc
 
     def step(self, t, state, dt, F_old):
         """One step from the accepted state. Returns (new state, Evaluation at it, iterations)."""
@@ -207,6 +215,11 @@ class Integrator:
                     break
                 du = 0.5 * du
                 move = 0.5 * move
+            else:
+                # no descent even at 1/8 of the update: the residual is at a kink or jump
+                # of the force (an overlap piece splitting in two) that this dt cannot
+                # cross; more iterations would only cycle, so the step fails now
+                break
             u = u + du
             r, new, rn = r_try, new_try, rn_try
             if not np.isfinite(rn):
@@ -222,4 +235,5 @@ class Integrator:
                 self.J = self.assembler.assemble(new, self.ev, dt, self.theta) + self._Jc
                 self.n_jac += 1
         self.J = None
+        self._Kc = None     # a failed step refreshes the contact stiffness for its retry
         raise StepFailed(f"Newton did not converge at t = {t:.6g} s, dt = {dt:.3g} s", best)

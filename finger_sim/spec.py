@@ -289,7 +289,8 @@ LOAD_KEYS = {"type", "joint", "body", "point", "direction", "frame", "value", "t
 INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "newton_tol",
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
-                   "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink"}
+                   "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink",
+                   "stiffness_every"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -468,6 +469,10 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
                                 integer=True, max_value=1000),
         # a failed step is retried at dt / retry_shrink
         "retry_shrink": c.number(integ, "retry_shrink", "integrator", default=4.0, min_value=1.01),
+        # jacobian: hybrid refreshes its finite-difference contact stiffness every this many
+        # steps, and after a failed step
+        "stiffness_every": c.number(integ, "stiffness_every", "integrator", default=1, positive=True,
+                                    integer=True, max_value=100000),
     }
     ig = out["integrator"]
     th = ig["theta"]

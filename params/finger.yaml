@@ -20,11 +20,17 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6).
 # max_newton 4, grow_newton 3: on the faceted force a step that needs more than 4 iterations
 # rarely converges, so it is cut short and retried at dt / 4, and dt grows only after a step
-# that took <= 3; with cache_margin 0.01 mm (each pair re-descends its trees once it moved
-# 0.01 mm; 0.05 mm kept 3-5x more candidate triangle pairs to test) the flexion takes 39k
-# force evaluations instead of 67k and 133 s instead of 185 s (benchmarks/flexion.py), same curves
+# that took <= 3; cache_margin 0.01 mm: each pair re-descends its trees once it moved 0.01 mm.
+# jacobian hybrid, stiffness_every 10: the contact stiffness by finite differences (with the
+# sideways stiffness of turning normals, which the analytic term lacks) refreshed every 10
+# steps and after a failed one. residual_tol 1 (N, N mm): a step is done once its momentum
+# balance is that close -- the jump of the force when one overlap piece splits in two, as the
+# palmar plates do on their heads (~1.3 N, 3 N mm). dt_force 2e-4 s: a step that still fails
+# at that size is stepped across with its best iterate (such a jump has no implicit solution).
+# Together: 8.7k force evaluations instead of 36k, same curves within 0.3 deg (benchmarks/flexion.py)
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
-             max_newton: 4, grow_newton: 3, cache_margin: 0.01}
+             max_newton: 4, grow_newton: 3, cache_margin: 0.01, jacobian: hybrid, stiffness_every: 10,
+             residual_tol: 1.0, dt_force: 2.0e-4}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver

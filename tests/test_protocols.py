@@ -173,7 +173,9 @@ def test_joint_moments_of_a_recorded_pull(flexion_runs, tmp_path):
     s = json.loads((tmp_path / "summary.json").read_text())
     assert {"fdp", "orl_ulnar", "pip_pcl_dorsal_radial", "dip_check_rein_ulnar", "pip", "vp_dip",
             "plate_forces"} <= set(s["structures"])
-    taut, slack = run["fdp_force_N"] > 0.5, run["fdp_force_N"] == 0.0
+    # the moments are elastic (no damping), so taut and slack are read off the FDP's strain:
+    # its recorded force also has the damping of a noisy length rate and can read 0 mid-pull
+    taut, slack = run["fdp_strain"] > 1e-4, run["fdp_strain"] < 0.0
     assert taut.sum() >= 3 and slack.sum() >= 3
     for j in ("pip", "dip"):
         assert (tmp_path / f"joint_moments_{j}.png").stat().st_size > 1000
