@@ -32,14 +32,36 @@ def body_radius(model, b):
     return 2.0 * np.sqrt(np.trace(model.body_inertia[b]) / (2.0 * model.body_mass[b]))
 
 
-def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None):
+def _second_body_columns(K, w0, c1, c2, blocks, r):
+    """K's columns for body 2 of a pair of two free bodies from body 1's (already in K).
+    The loads depend on the relative pose only, so moving body 2 by (a, theta about its COM)
+    is moving body 1 by (-a - theta x r, -theta), r = c1 - c2, followed by a rigid motion of
+    both that turns every force and torque by theta:
+        dW/da = -dW/dd1_trans,   dW/dtheta_k = e_k x W0 - dW/dd1_trans (e_k x r) - dW/dd1_rot_k
+    (K = -dW/dd, so the signs flip with it)."""
+    D1t = K[:, c1:c1 + 3]          # -dW/dd1_trans
+    D1r = K[:, c1 + 3:c1 + 6]      # -dW/dd1_rot
+    K[:, c2:c2 + 3] = -D1t
+    for k in range(3):
+        e = np.zeros(3)
+        e[k] = 1.0
+        turn = np.zeros(K.shape[0])
+        for c in blocks:
+            turn[c:c + 3] = np.cross(e, w0[c:c + 3])
+            turn[c + 3:c + 6] = np.cross(e, w0[c + 3:c + 6])
+        K[:, c2 + 3 + k] = -turn - D1t @ np.cross(e, r) - D1r[:, k]
+
+
+def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False):
     """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
     finite differences of each pair alone (6 per free body of the pair), d = (COM
     translation mm, world rotation vector rad) per free body. Unlike the normal-only analytic
     term it has the geometric stiffness of the contact normals turning as surfaces slide (a
     ball centring in its socket: F / gap sideways; a condyle in its facet); the step, `step`
     mm at the body's farthest point, spans the facet-scale kinks of the force: a secant.
-    `depth` (per pair, mm) skips pairs that are apart."""
+    `depth` (per pair, mm) skips pairs that are apart. A pair of two free bodies is
+    differenced on its first body only and the second's columns follow from the loads'
+    dependence on the relative pose alone (_second_body_columns); full=True differences both."""
     from .dynamics import pair_loads
     m = model
     K = np.zeros((ndof, ndof))
@@ -65,7 +87,9 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
         w0 = wrench(x, rot)
         if not np.any(w0) and depth[p] <= 0.0:
             continue      # apart: no stiffness (a first touch is found by the residual)
-        for b in (i1, i2):
+        both = col[i1] >= 0 and col[i2] >= 0
+        Kp = np.zeros((ndof, ndof))     # this pair's alone (its body-2 columns come from it)
+        for b in ((i1,) if both and not full else (i1, i2)):
             c0 = col[b]
             if c0 < 0:
                 continue
@@ -80,7 +104,10 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
                     e[a - 3] = h_rot
                     r1[b] = quat_to_mat(quat_normalize(quat_mul(quat_from_rotvec(e), q[b])))
                     h = h_rot
-                K[:, c0 + a] -= (wrench(x1, r1) - w0) / h
+                Kp[:, c0 + a] -= (wrench(x1, r1) - w0) / h
+        if both and not full:
+            _second_body_columns(Kp, w0, col[i1], col[i2], (col[i1], col[i2]), x[i1] - x[i2])
+        K += Kp
     return K
 
 

@@ -182,6 +182,7 @@ def run_to_dir(model, out: Path, t_end, info: dict, inputs, quiet=True, extra=No
                          "forced_steps": getattr(sim, "forced", 0),
                          "force_evaluations": integ.n_eval if integ is not None else 0,
                          "jacobians": integ.n_jac if integ is not None else 0,
+                         "contact_stiffnesses": getattr(integ, "n_contact_fd", 0),
                          "samples": rec.rows, "warnings": list(getattr(sim, "warnings", []))})
             write_json_atomic(out / json_name, info)
             if code == EXIT_DIVERGED:

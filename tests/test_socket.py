@@ -66,6 +66,33 @@ def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket()
     assert K[c + 2, c + 2] == pytest.approx(m.pair_k[0], rel=0.05)
 
 
+def test_contact_stiffness_of_two_free_bodies_from_one_bodys_differences():
+    """The second free body's columns of the contact stiffness come from the first body's
+    differences and the loads' dependence on the relative pose alone: they must match
+    differencing the second body itself (a small step, below the facets' kinks), here for a
+    tilted free socket pressed off-centre by a ball (forces and torques on both)."""
+    import yaml
+    from finger_sim.compile import compile_scene
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    from finger_sim.spec import validate_scene
+    scene = yaml.safe_load(SCENE.read_text())
+    scene["bodies"]["socket"] = {"mesh": scene["bodies"]["socket"]["mesh"], "density": 1.9,
+                                 "orientation": [4.0, -3.0, 10.0]}
+    scene["bodies"]["ball"]["position"] = [0.4, -0.2, -0.25]
+    m = compile_scene(validate_scene(scene, "free_socket"))
+    sim = Simulation(m)
+    sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
+    assert sim.ev.pair_force[0] > 1.0
+    a = JacobianAssembler(m, m.free_bodies)
+    args = (m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth)
+    K_full = contact_stiffness(*args, step=1e-5, full=True)
+    K = contact_stiffness(*args, step=1e-5)
+    c2 = a.col[m.pair_b2[0]]
+    # the derived block is not trivially small, and it matches
+    assert np.abs(K_full[:, c2 + 3:c2 + 6]).max() > 100.0
+    assert np.abs(K - K_full).max() < 1e-3 * np.abs(K_full).max()
+
+
 def test_loads_held_after_each_step_are_those_of_the_state_it_returns():
     """A converged Newton step keeps its current iterate (no extra evaluation for the
     negligible last update): the forces it reports must be the forces at that state."""
