@@ -23,14 +23,16 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # that took <= 3; cache_margin 0.01 mm: each pair re-descends its trees once it moved 0.01 mm.
 # jacobian hybrid, stiffness_every 10: the contact stiffness by finite differences (with the
 # sideways stiffness of turning normals, which the analytic term lacks) refreshed every 10
-# steps and after a failed one. residual_tol 1 (N, N mm): a step is done once its momentum
-# balance is that close -- the jump of the force when one overlap piece splits in two, as the
-# palmar plates do on their heads (~1.3 N, 3 N mm). dt_force 2e-4 s: a step that still fails
-# at that size is stepped across with its best iterate (such a jump has no implicit solution).
-# Together: 8.7k force evaluations instead of 36k, same curves within 0.3 deg (benchmarks/flexion.py)
+# steps and after a failed one (5 or 20 cost more). residual_tol 2 (N, N mm): a step is done
+# once its momentum balance is that close -- the size of the force's jump when one overlap
+# piece splits in two, as the palmar plates do on their heads (1.3 N, 3 N mm measured).
+# dt_force 2e-4 s: a step that still fails at that size is stepped across with its best iterate
+# (such a jump has no implicit solution). Together: 4.9k force evaluations and 300 stiffness
+# refreshes instead of 36k evaluations; curves within 0.3 deg and 0.4 N of residual_tol 1's
+# (7.9k evaluations) and of the old settings (benchmarks/flexion.py).
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 4, grow_newton: 3, cache_margin: 0.01, jacobian: hybrid, stiffness_every: 10,
-             residual_tol: 1.0, dt_force: 2.0e-4}
+             residual_tol: 2.0, dt_force: 2.0e-4}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver
