@@ -15,10 +15,11 @@ of linear oscillators, for dynamic checks. The Jacobian dr/du is assembled from 
 elements (jacobian.py, one numba kernel, rebuilt every iteration) or, with
 jacobian: fd, from one residual per degree of freedom, or with jacobian: hybrid the
 elements' analytic terms plus the contact stiffness by finite differences of each pair
-once per step (jacobian.contact_stiffness: the geometric stiffness of contact normals
-that turn as conforming surfaces slide, F / gap sideways, which the analytic term lacks
-and without which Newton overshoots sideways once dt is large). A step whose Newton has
-not converged in max_newton iterations is retried at dt / retry_shrink (default 4); one that
+once per stiffness_every steps and after each failed step (jacobian.contact_stiffness:
+the geometric stiffness of contact normals that turn as conforming surfaces slide, F / gap
+sideways, which the analytic term lacks and without which Newton overshoots sideways once dt
+is large). A step whose Newton has not converged in max_newton iterations, or whose
+backtracking finds no descent, is retried at dt / retry_shrink (default 4); one that
 took at most grow_newton iterations (default 6) lets dt grow by 1.5 up to dt_max (simulate.py).
 A converged step keeps its current iterate: the update left is below the tolerance, so
 applying it would cost one more force evaluation for nothing the tolerance can see. The
