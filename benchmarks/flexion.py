@@ -49,8 +49,9 @@ def main():
     print(f"flexion wall time         {wall:8.2f} s   (run.json: {info['wall_time_s']:.2f} s)")
     print(f"simulated                 {info['t_reached_s']:8.3f} s, {info['steps']} steps "
           f"({info['rejected_steps']} rejected), {info['force_evaluations']} force evaluations, "
-          f"{info['jacobians']} Jacobians")
-    print(f"per evaluation            {1e3 * info['wall_time_s'] / max(info['force_evaluations'], 1):8.3f} ms")
+          f"{info['jacobians']} Jacobians, {info.get('contact_stiffnesses', 0)} contact-stiffness refreshes")
+    print(f"per evaluation            {1e3 * info['wall_time_s'] / max(info['force_evaluations'], 1):8.3f} ms"
+          "   (run wall / evaluations; includes the refreshes' pair evaluations)")
     print(f"peak memory (max RSS)     {rss:8.1f} MB")
     print(f"result                    PIP {summ['pip_flexion_max_deg']:.1f} deg, DIP {summ['dip_flexion_max_deg']:.1f} deg,"
           f" FDP max {summ['fdp_force_max_N']:.1f} N, excursion {summ['excursion_max_mm']:.2f} mm,"
