@@ -24,6 +24,11 @@ ligament, and DIR/estimation.csv with every iteration. With
 `--set protocols.estimate-ligaments.write=true` the overlay is also written to the file
 the params' `estimates:` key names (params/estimated_ligaments.yaml for the default
 model), which every later run of that model then loads; write=PATH writes it elsewhere.
+Settings (protocols.estimate-ligaments): tol (1e-3), max_iter (8), start_pose, write, and
+residual_tol (N, N mm; default 0) for its flexion runs in place of the integrator's: the
+iteration reads ligament lengths to about a micrometre, which the flexion default's 2 N
+(the size of a contact force jump) blurs. Measured on the default model: the largest change
+per iteration levels off at 1.2-1.5e-3 with 0, and at 1.7e-2 with 2.
 """
 from __future__ import annotations
 
@@ -162,6 +167,7 @@ def protocol(ctx: Context) -> int:
     table = load_params(ctx.params_path, ctx.overlays, list(ctx.sets) + ["estimates=null"])
     ref = {n: float(_entry(table, key)["eps_star"]) for n, key, _ in names}
     params = copy.deepcopy(ctx.params)
+    params.setdefault("integrator", {})["residual_tol"] = float(opts.get("residual_tol", 0.0))
     for _, key, _ in names:
         _entry(params, key)["type"] = "spring"
         _entry(params, key).pop("rest_length", None)    # iteration 0: lengths at the assembled pose
