@@ -18,8 +18,9 @@ elements' analytic terms plus the contact stiffness by finite differences of eac
 once per stiffness_every steps and after each failed step (jacobian.contact_stiffness:
 the geometric stiffness of contact normals that turn as conforming surfaces slide, F / gap
 sideways, which the analytic term lacks and without which Newton overshoots sideways once dt
-is large). A step whose Newton has not converged in max_newton iterations, or whose
-backtracking finds no descent, is retried at dt / retry_shrink (default 4); one that
+is large). A step whose Newton has not converged in max_newton iterations (or, with
+no_descent: fail, whose backtracking finds no descent) is retried at dt / retry_shrink
+(default 4); one that
 took at most grow_newton iterations (default 6) lets dt grow by 1.5 up to dt_max (simulate.py).
 A converged step keeps its current iterate: the update left is below the tolerance, so
 applying it would cost one more force evaluation for nothing the tolerance can see. The
@@ -102,6 +103,7 @@ class Integrator:
         self._Kc = None         # K_fd - K_normal of the last contact-stiffness refresh
         self._Kc_age = 0        # steps since that refresh
         self.stiffness_every = int(cfg.get("stiffness_every", 1))
+        self.no_descent = cfg.get("no_descent", "continue")
 
     # --- state <-> vector
     def pack(self, v, w):
@@ -217,10 +219,14 @@ class Integrator:
                 du = 0.5 * du
                 move = 0.5 * move
             else:
-                # no descent even at 1/8 of the update: the residual is at a kink or jump
-                # of the force (an overlap piece splitting in two) that this dt cannot
-                # cross; more iterations would only cycle, so the step fails now
-                break
+                # no descent even at 1/8 of the update. no_descent: fail -- the residual
+                # sits on a jump of the force (an overlap piece splitting in two, the
+                # finger's plates) that this dt cannot cross, and more iterations only
+                # cycle; continue -- go on from the last update tried (a facet-scale kink,
+                # which the next iterations usually get past: the socket scene)
+                if self.no_descent == "fail":
+                    break
+                du = 2.0 * du       # the last update tried, whose residual is r_try
             u = u + du
             r, new, rn = r_try, new_try, rn_try
             if not np.isfinite(rn):

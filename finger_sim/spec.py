@@ -290,7 +290,7 @@ INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "new
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
                    "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink",
-                   "stiffness_every"}
+                   "stiffness_every", "no_descent"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -473,6 +473,9 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # steps, and after a failed step
         "stiffness_every": c.number(integ, "stiffness_every", "integrator", default=1, positive=True,
                                     integer=True, max_value=100000),
+        # when Newton's backtracking finds no descent: continue from the last update tried,
+        # or fail the step at once (a force jump: the finger)
+        "no_descent": c.choice(integ, "no_descent", "integrator", ("continue", "fail"), default="continue"),
     }
     ig = out["integrator"]
     th = ig["theta"]

@@ -27,12 +27,14 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # once its momentum balance is that close -- the size of the force's jump when one overlap
 # piece splits in two, as the palmar plates do on their heads (1.3 N, 3 N mm measured).
 # dt_force 2e-4 s: a step that still fails at that size is stepped across with its best iterate
-# (such a jump has no implicit solution). Together: 4.9k force evaluations and 300 stiffness
-# refreshes instead of 36k evaluations; curves within 0.3 deg and 0.4 N of residual_tol 1's
-# (7.9k evaluations) and of the old settings (benchmarks/flexion.py).
+# (such a jump has no implicit solution). no_descent fail: a Newton iteration that finds no
+# descent fails the step at once (continue: 6.8k evaluations, 336 refreshes). Together: 4.9k
+# force evaluations and 300 stiffness refreshes instead of 36k evaluations; curves within
+# 0.3 deg and 0.4 N of residual_tol 1's (7.9k evaluations) and of the old settings
+# (benchmarks/flexion.py).
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 4, grow_newton: 3, cache_margin: 0.01, jacobian: hybrid, stiffness_every: 10,
-             residual_tol: 2.0, dt_force: 2.0e-4}
+             residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver
