@@ -376,3 +376,20 @@ def test_critical_angle_protocol_uses_the_landmarks(tmp_path):
             assert got["numeric_check_error_deg"] < 0.01
     assert s["joints"]["pip"]["ulnar"]["dorsal"]["lengthens_in_flexion"] is True
     assert (out / "critical_angle_pip_ulnar.png").stat().st_size > 0
+
+
+def test_turning_point_is_the_first_maximum_the_length_then_falls_from():
+    """P7's PCL central turning point: the first local maximum that the length then falls
+    below by the drop (mm) before rising above it again; micrometre wobbles before it and a
+    later lower bump do not count; a length that only grows has none."""
+    from finger_sim.protocols.experiments import turning_point
+    ang = np.linspace(30.0, 100.0, 71)
+    # lengthens to a peak at 45 deg, shortens by 0.2 mm to 70, then lengthens past it again
+    L = 7.0 + 0.1 * np.exp(-((ang - 45.0) / 8.0) ** 2) - 0.2 * np.exp(-((ang - 70.0) / 6.0) ** 2) \
+        + 0.004 * (ang > 85.0) * (ang - 85.0)
+    L += 2e-3 * np.sin(ang * 3.0) * (ang < 40.0)          # um wobbles before the peak
+    k = turning_point(L, 0.05)
+    assert ang[k] == pytest.approx(45.0, abs=1.0)
+    # the wobbles alone (drop 2e-3 < 0.05) and a monotone length give none
+    assert turning_point(7.0 + 2e-3 * np.sin(ang * 3.0), 0.05) is None
+    assert turning_point(np.linspace(7.0, 7.3, 20), 0.05) is None

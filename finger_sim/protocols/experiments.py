@@ -16,6 +16,24 @@ from .flexion import run_flexion
 # swings through its equilibrium for seconds. Drag (integrator.drag, 1/s) damps it without
 # moving the equilibrium; 40 1/s settles a 2 N hold to 0.05 deg in 0.6 s, 20 1/s overshoots.
 FORCE_DRAG = 40.0
+TURN_DROP_MM = 0.05   # a turning point is a maximum the length then falls below by this
+
+
+def turning_point(L, drop):
+    """Index of the first local maximum of L (it lengthens, then shortens past it) that L
+    then falls below by at least `drop` before it rises above it again; None if none.
+    Why not the two-sided prominence: after the dorsal cut the length wobbles by micrometres
+    before it shortens, and a 3 um difference moved a prominence-0.01 pick from 42 to 78 deg;
+    a global maximum would pick the loaded end of the range instead."""
+    L = np.asarray(L, float)
+    for i in range(1, len(L) - 1):
+        if L[i] >= L[i - 1] and L[i] > L[i + 1]:
+            for j in range(i + 1, len(L)):
+                if L[j] > L[i]:
+                    break
+                if L[i] - L[j] >= drop:
+                    return i
+    return None
 
 
 def with_drag(params, drag):
@@ -111,15 +129,11 @@ def pcl_dorsal_cut(ctx: Context) -> int:
         k0 = int(np.argmax(pip))
         below = [i for i in range(1, len(f)) if f[i] < 0.1 <= f[i - 1] and pip[i] > 5.0]
         s["angle_force_below_0p1N_deg"] = float(pip[below[0]]) if below else None
-        from scipy.signal import find_peaks
         for side in ("ulnar", "radial"):
-            # the first local maximum of the length (it lengthens, then shortens past it);
-            # a global maximum would pick the loaded end of the range instead
             # on the loaded part only: the settling before the tendon takes up is no turning point
             k1 = int(np.argmax(f > 0.5)) if np.any(f > 0.5) else 0
-            L = d2[f"pip_pcl_central_{side}_length_mm"][k1:k0 + 1]
-            peaks, _ = find_peaks(L, prominence=0.01)
-            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[k1 + peaks[0]]) if len(peaks) else None
+            k = turning_point(d2[f"pip_pcl_central_{side}_length_mm"][k1:k0 + 1], TURN_DROP_MM)
+            s[f"pcl_central_{side}_turning_point_deg"] = float(pip[k1 + k]) if k is not None else None
         if "pip_axis_offset_mm" in d2:
             s["pip_axis_offset_max_mm"] = float(np.max(d2["pip_axis_offset_mm"]))
         line_plot(ctx.out / "cut_force_vs_pip.png", [pip], [f], ["FDP force"], "PIP flexion (deg)", "FDP force (N)",
