@@ -32,7 +32,7 @@ def body_radius(model, b):
     return 2.0 * np.sqrt(np.trace(model.body_inertia[b]) / (2.0 * model.body_mass[b]))
 
 
-def _second_body_columns(K, w0, c1, c2, blocks, r):
+def _second_body_columns(K, w0, c1, c2, r):
     """K's columns for body 2 of a pair of two free bodies from body 1's (already in K).
     The loads depend on the relative pose only, so moving body 2 by (a, theta about its COM)
     is moving body 1 by (-a - theta x r, -theta), r = c1 - c2, followed by a rigid motion of
@@ -46,7 +46,7 @@ def _second_body_columns(K, w0, c1, c2, blocks, r):
         e = np.zeros(3)
         e[k] = 1.0
         turn = np.zeros(K.shape[0])
-        for c in blocks:
+        for c in (c1, c2):
             turn[c:c + 3] = np.cross(e, w0[c:c + 3])
             turn[c + 3:c + 6] = np.cross(e, w0[c + 3:c + 6])
         K[:, c2 + 3 + k] = -turn - D1t @ np.cross(e, r) - D1r[:, k]
@@ -106,7 +106,7 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
                     h = h_rot
                 Kp[:, c0 + a] -= (wrench(x1, r1) - w0) / h
         if both and not full:
-            _second_body_columns(Kp, w0, col[i1], col[i2], (col[i1], col[i2]), x[i1] - x[i2])
+            _second_body_columns(Kp, w0, col[i1], col[i2], x[i1] - x[i2])
         K += Kp
     return K
 
