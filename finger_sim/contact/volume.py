@@ -1017,15 +1017,6 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
     return accA, accB
 
 
-@njit(cache=True, inline="always")
-def _local_triangle(it, loc_tri, loc_mesh, vA, fA, vb, fB):
-    """Local triangle `it`: (vertices of its mesh, A's or B's in A's frame, corner indices)."""
-    tri = loc_tri[it]
-    if loc_mesh[it] == 0:
-        return vA, fA[tri, 0], fA[tri, 1], fA[tri, 2]
-    return vb, fB[tri, 0], fB[tri, 1], fB[tri, 2]
-
-
 @njit(cache=True)
 def _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB):
     """Twice the area-weighted normal of piece pc's local triangles, B's minus A's: the
@@ -1034,8 +1025,15 @@ def _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB):
     for it in range(nloc):
         if piece[it] != pc:
             continue
-        V, i0, i1, i2 = _local_triangle(it, loc_tri, loc_mesh, vA, fA, vb, fB)
-        w = -1.0 if loc_mesh[it] == 0 else 1.0
+        tri = loc_tri[it]
+        if loc_mesh[it] == 0:
+            V = vA
+            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+            w = -1.0
+        else:
+            V = vb
+            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+            w = 1.0
         ux, uy, uz = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
         wx, wy, wz = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
         nrm[0] += w * (uy * wz - uz * wy)
@@ -1356,8 +1354,15 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
             for it in range(nloc):
                 if piece[it] != pc:
                     continue
-                V, i0, i1, i2 = _local_triangle(it, loc_tri, loc_mesh, vA, fA, vb, fB)
-                mid = loc_mesh[it]
+                tri = loc_tri[it]
+                if loc_mesh[it] == 0:
+                    V = vA
+                    i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+                    mid = 0
+                else:
+                    V = vb
+                    i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+                    mid = 1
                 x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
                 x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
                 x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
@@ -1446,7 +1451,13 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         for it in range(nloc):
             if piece[it] != pc:
                 continue
-            V, i0, i1, i2 = _local_triangle(it, loc_tri, loc_mesh, vA, fA, vb, fB)
+            tri = loc_tri[it]
+            if loc_mesh[it] == 0:
+                V = vA
+                i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+            else:
+                V = vb
+                i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
             wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1], V[i1, 2],
                                        V[i2, 0], V[i2, 1], V[i2, 2])
             qx = wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0]
