@@ -20,7 +20,8 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6).
 # max_newton 4, grow_newton 3: on the faceted force a step that needs more than 4 iterations
 # rarely converges, so it is cut short and retried at dt / 4, and dt grows only after a step
-# that took <= 3; cache_margin 0.01 mm: each pair re-descends its trees once it moved 0.01 mm.
+# that took <= 3; cache_margin 0.05 mm: each pair re-descends its trees once it moved 0.05 mm
+# (contact time of a flexion 15.3 s; 0.01: 21.9 s, 0.03: 17.4 s, 0.1: 16.6 s; same results).
 # jacobian hybrid, stiffness_every 10: the contact stiffness by finite differences (with the
 # sideways stiffness of turning normals, which the analytic term lacks) refreshed every 10
 # steps and after a failed one (5 or 20 cost more). residual_tol 2 (N, N mm): a step is done
@@ -33,7 +34,7 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # 0.3 deg and 0.4 N of residual_tol 1's (7.9k evaluations) and of the old settings
 # (benchmarks/flexion.py).
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
-             max_newton: 4, grow_newton: 3, cache_margin: 0.01, jacobian: hybrid, stiffness_every: 10,
+             max_newton: 4, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
              residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
