@@ -310,10 +310,44 @@ def _rest(state, seeds, nseed, inside):
         state[inside[k]] = 0
 
 
+@njit(cache=True)
+def _key_table(sorted_keys):
+    """Open-addressing hash of the distinct sorted edge keys -> index of each one's first
+    occurrence (-1 empty). The joins and the edge parts look up thousands of edges per call;
+    a binary search each cost a fifth of the contact time."""
+    size = 64
+    while size < 2 * sorted_keys.shape[0]:
+        size *= 2
+    table = np.full(size, -1, np.int64)
+    mask = size - 1
+    for g in range(sorted_keys.shape[0]):
+        if g > 0 and sorted_keys[g] == sorted_keys[g - 1]:
+            continue
+        h = _key_slot(sorted_keys[g], mask)
+        while table[h] >= 0:
+            h = (h + 1) & mask
+        table[h] = g
+    return table
+
+
 @njit(cache=True, inline="always")
-def _has_key(sorted_keys, key):
-    i = np.searchsorted(sorted_keys, key)
-    return i < sorted_keys.shape[0] and sorted_keys[i] == key
+def _key_slot(key, mask):
+    h = key * 2654435761
+    return (h ^ (h >> 29)) & mask
+
+
+@njit(cache=True, inline="always")
+def _key_first(table, sorted_keys, key):
+    """Index of key's first occurrence in sorted_keys (hashed by `_key_table`), or -1."""
+    mask = table.shape[0] - 1
+    h = _key_slot(key, mask)
+    while True:
+        g = table[h]
+        if g < 0:
+            return -1
+        if sorted_keys[g] == key:
+            return g
+        h = (h + 1) & mask
 
 
 @njit(cache=True)
@@ -858,7 +892,7 @@ def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
 
 
 @njit(cache=True)
-def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, order, cr_s, cr_exit,
+def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, table, order, cr_s, cr_exit,
                        cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o):
     """The parts of triangle `tri`'s edges inside the other solid, as cones of the fan
     from its first corner (the triangle's share of the overlap's boundary along its edges)."""
@@ -876,8 +910,8 @@ def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, ord
         dx, dy, dz = V[q, 0] - px, V[q, 1] - py, V[q, 2] - pz
         # this edge's crossings, once per crossed triangle, as (s, exit) along p -> q
         m = 0
-        g = np.searchsorted(crossed, key)
-        while g < crossed.shape[0] and crossed[g] == key:
+        g = _key_first(table, crossed, key)
+        while g >= 0 and g < crossed.shape[0] and crossed[g] == key:
             c = order[g]
             g += 1
             dup = False
@@ -925,7 +959,7 @@ def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, ord
 
 @njit(cache=True)
 def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
-                   crossed, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB, idxA, idxB,
+                   crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB, idxA, idxB,
                    item_piece, loc_tri, loc_mesh, piece, nloc, npiece, inpA, inpB):
     """Volume, first moment and area vectors of each overlap piece, exactly, for the
     polyhedra as meshed: the overlap's boundary is A's surface inside B plus B's inside A
@@ -965,12 +999,12 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
         ta = pair_a[k]
         if inpA[ta] == 1:
             inpA[ta] = 2
-            _edge_inside_parts(vA, fA, ta, 0, nvA, stateA, idxA, item_piece, crossed, order, cr_s, cr_exit,
+            _edge_inside_parts(vA, fA, ta, 0, nvA, stateA, idxA, item_piece, crossed, table, order, cr_s, cr_exit,
                                cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
         tb = pair_b[k]
         if inpB[tb] == 1:
             inpB[tb] = 2
-            _edge_inside_parts(vb, fB, tb, 1, nvB, stateB, idxB, item_piece, crossed, order, cr_s, cr_exit,
+            _edge_inside_parts(vb, fB, tb, 1, nvB, stateB, idxB, item_piece, crossed, table, order, cr_s, cr_exit,
                                cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
     # intersection segments: the crossing points of one pair, contiguous in xpt; the
     # segment runs along nA x nB on A (so A's inside part lies on its left) and back on B
@@ -1132,6 +1166,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     crossed = np.empty(ncr, np.int64)
     for k in range(ncr):
         crossed[k] = cr_key[order[k]]
+    table = _key_table(crossed)
     i = 0
     while i < ncr:
         j = i + 1
@@ -1148,13 +1183,13 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         v = insA[kv]
         for k in range(vvaA[v], vvaA[v + 1]):
             wv = vviA[k]
-            if stateA[wv] == 1 and wv > v and not _has_key(crossed, (0 * nvA + v) * nvA + wv):
+            if stateA[wv] == 1 and wv > v and _key_first(table, crossed, (0 * nvA + v) * nvA + wv) < 0:
                 _union(parent, idxA[v], idxA[wv])
     for kv in range(ninB):
         v = insB[kv]
         for k in range(vvaB[v], vvaB[v + 1]):
             wv = vviB[k]
-            if stateB[wv] == 1 and wv > v and not _has_key(crossed, -((v * nvB + wv) + 1)):
+            if stateB[wv] == 1 and wv > v and _key_first(table, crossed, -((v * nvB + wv) + 1)) < 0:
                 _union(parent, idxB[v], idxB[wv])
     for k in range(npair):
         for e in range(3):
@@ -1257,7 +1292,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     exact = grid_n <= 0
     if exact:
         accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
-                                    crossed, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB,
+                                    crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB,
                                     idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
                                     wA[S_FLAG], wB[S_FLAG])
         grid_n = FALLBACK_GRID
