@@ -6,8 +6,11 @@ name: socket
 # momentum residual is below 0.02 N / N mm, the facets' own force noise on this ball (1e-2 N).
 # jacobian: hybrid adds the contact's geometric stiffness (F / gap = 32 N/mm sideways here) by
 # finite differences; without it Newton overshoots sideways above dt ~ 3e-4 s. Together: 1 s
-# simulated in 154 steps and 1,029 force evaluations, 4.8 s, against 2,812 steps, 46k evaluations
-# and 36 s with the analytic Jacobian (benchmarks/settle.py).
+# simulated in 430-510 steps and 6.6-7.5k force evaluations (40-55 s) over initial dt 0.99-1.02e-3
+# s, against 2,812 steps and 46k evaluations in one run with the analytic Jacobian
+# (benchmarks/settle.py). The count is chaotic in the initial dt: the ball settles onto facet
+# kinks, and an earlier code's 154 steps / 1,029 evaluations at dt 1e-3 was a lucky draw (6.2-7.3k
+# at the neighbouring dt).
 integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.02, output_dt: 0.001, position_tol: 2.0e-5,
              residual_tol: 0.02, jacobian: hybrid}
 bodies:

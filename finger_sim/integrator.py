@@ -167,6 +167,21 @@ class Integrator:
         self._Kc_age += 1
         return self.theta ** 2 * dt * self._Kc
 
+    def _update(self, r, rn, u_scale, dt):
+        """Newton update du of the current iterate (residual r, max |r| rn), the body motion
+        it makes, and whether the iterate counts as converged: the update is negligible in
+        velocity, or in position (the contact force is only piecewise smooth -- quadrature,
+        facets -- so the last digits of velocity can keep flipping while the pose is fixed),
+        or the residual is within residual_tol."""
+        try:
+            du = np.linalg.solve(self.J, -r)
+        except np.linalg.LinAlgError:
+            du = np.linalg.lstsq(self.J, -r, rcond=None)[0]
+        move = self.theta * dt * np.abs(du)
+        done = bool(np.all(np.abs(du) <= self.tol * u_scale) or np.all(move <= self.pos_tol)
+                    or (self.res_tol > 0.0 and rn <= self.res_tol))
+        return du, move, done
+
     def step(self, t, state, dt, F_old):
         """One step from the accepted state. Returns (new state, Evaluation at it, iterations)."""
         x, q, v, w = state
@@ -190,16 +205,8 @@ class Integrator:
         best = (new, rn)
         for it in range(1, self.max_newton + 1):
             self.n_newton += 1
-            try:
-                du = np.linalg.solve(self.J, -r)
-            except np.linalg.LinAlgError:
-                du = np.linalg.lstsq(self.J, -r, rcond=None)[0]
-            # converged when the full Newton update is negligible in velocity, or in
-            # position: the contact force is only piecewise smooth (quadrature, facets),
-            # so the last digits of velocity can keep flipping while the pose is fixed
-            move = self.theta * dt * np.abs(du)
-            done = bool(np.all(np.abs(du) <= self.tol * u_scale) or np.all(move <= self.pos_tol))
-            if done or (self.res_tol > 0.0 and rn <= self.res_tol):
+            du, move, done = self._update(r, rn, u_scale, dt)
+            if done:
                 # the update left is below the tolerance (or the force is at its noise
                 # floor): keep the current iterate, whose loads self.ev holds, rather than
                 # pay one more evaluation for a change the tolerance calls negligible
@@ -241,6 +248,11 @@ class Integrator:
                 # cheap to rebuild: follow contacts that open or close between iterates
                 self.J = self.assembler.assemble(new, self.ev, dt, self.theta) + self._Jc
                 self.n_jac += 1
+        else:
+            # the last update's iterate gets the same test (a solve, no force evaluation):
+            # 40 of the default flexion's 280 failed steps had converged there
+            if np.isfinite(rn) and self._update(r, rn, u_scale, dt)[2]:
+                return new, self.max_newton
         self.J = None
         self._Kc = None     # a failed step refreshes the contact stiffness for its retry (even
                             # one just refreshed: skipping that gave 472 failures, not 438)
