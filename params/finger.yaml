@@ -18,9 +18,10 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # enabled: false removes that pair)
 # position_tol: Newton stops once its update moves every body < 2e-5 mm / rad (0.02 N at K = 1000
 # N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6).
-# max_newton 4, grow_newton 3: on the faceted force a step that needs more than 4 iterations
-# rarely converges, so it is cut short and retried at dt / 4, and dt grows only after a step
-# that took <= 3; cache_margin 0.05 mm: each pair re-descends its trees once it moved 0.05 mm
+# max_newton 5, grow_newton 3: on the faceted force a step that needs more than 5 iterations
+# rarely converges, so it is cut short and retried at dt / 4 (4, 5, 6 measured: 6.4k, 6.1k, 6.2k
+# evaluation-equivalents, the mean of four initial dt), and dt grows only after a step that
+# took <= 3; cache_margin 0.05 mm: each pair re-descends its trees once it moved 0.05 mm
 # (contact time of a flexion 15.3 s; 0.01: 21.9 s, 0.03: 17.4 s, 0.1: 16.6 s; same results).
 # jacobian hybrid, stiffness_every 10: the contact stiffness by finite differences (with the
 # sideways stiffness of turning normals, which the analytic term lacks) refreshed every 10
@@ -29,12 +30,13 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # piece splits in two, as the palmar plates do on their heads (1.3 N, 3 N mm measured).
 # dt_force 2e-4 s: a step that still fails at that size is stepped across with its best iterate
 # (such a jump has no implicit solution). no_descent fail: a Newton iteration that finds no
-# descent fails the step at once (continue: 6.8k evaluations, 336 refreshes). Together: 4.9k
-# force evaluations and 300 stiffness refreshes instead of 36k evaluations; curves within
+# descent fails the step at once (continue: 6.8k evaluations, 336 refreshes). Together: 4.3-4.7k
+# force evaluations and 220-250 stiffness refreshes instead of 36k evaluations; curves within
 # 0.3 deg and 0.4 N of residual_tol 1's (7.9k evaluations) and of the old settings
-# (benchmarks/flexion.py).
+# (benchmarks/flexion.py). The counts vary by ~10 % with the initial dt (a chaotic path
+# across facet kinks): compare settings over several.
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
-             max_newton: 4, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
+             max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
              residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
