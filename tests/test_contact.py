@@ -226,3 +226,19 @@ def test_column_grid_converges_to_the_exact_overlap():
     exact = penetration(ma, pa, mb, pb)[0]
     err = [abs(penetration(ma, pa, mb, pb, grid_n=g)[0] / exact - 1) for g in (16, 64, 256)]
     assert err[2] < err[0] and err[2] < 2e-3 and err[1] < 1e-2
+
+
+def test_edge_key_table_finds_what_a_binary_search_finds():
+    """The hashed edge-key lookup of the contact kernel against np.searchsorted: keys of both
+    signs (A's edges >= 0, B's < 0), repeats, and keys that are absent."""
+    from finger_sim.contact.volume import _key_first, _key_table
+    rng = np.random.default_rng(3)
+    for n in (0, 1, 5, 200, 3000):
+        keys = np.sort(np.concatenate([rng.integers(-10**10, 10**10, n), rng.integers(-50, 50, n // 3)]))
+        keys = np.sort(np.concatenate([keys, keys[: n // 4]]))          # repeated keys
+        table = _key_table(keys)
+        probes = np.concatenate([keys, rng.integers(-10**10, 10**10, 500), np.arange(-60, 60)])
+        for key in probes:
+            i = int(np.searchsorted(keys, key))
+            expect = i if i < len(keys) and keys[i] == key else -1
+            assert _key_first(table, keys, int(key)) == expect

@@ -314,7 +314,7 @@ def _rest(state, seeds, nseed, inside):
 def _key_table(sorted_keys):
     """Open-addressing hash of the distinct sorted edge keys -> index of each one's first
     occurrence (-1 empty). The joins and the edge parts look up thousands of edges per call;
-    a binary search each cost a fifth of the contact time."""
+    a binary search each made a cached evaluation 5-11 % slower."""
     size = 64
     while size < 2 * sorted_keys.shape[0]:
         size *= 2
