@@ -88,6 +88,11 @@ class Integrator:
         self.free = model.free_bodies
         self.free_arr = np.asarray(self.free, np.int64)
         self.ndof = 6 * len(self.free)
+        # per-dof residual tolerance: residual_tol (N) on forces, residual_tol_moment (N mm,
+        # default the same number) on torques
+        res_tol_m = cfg.get("residual_tol_moment")
+        self.res_tol_dof = np.tile(np.repeat([self.res_tol, self.res_tol if res_tol_m is None
+                                              else float(res_tol_m)], 3), len(self.free))
         self.assembler = JacobianAssembler(model, self.free)
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
         self.caches = contact_caches(model)
@@ -172,14 +177,14 @@ class Integrator:
         it makes, and whether the iterate counts as converged: the update is negligible in
         velocity, or in position (the contact force is only piecewise smooth -- quadrature,
         facets -- so the last digits of velocity can keep flipping while the pose is fixed),
-        or the residual is within residual_tol."""
+        or the residual is within residual_tol (forces) and residual_tol_moment (torques)."""
         try:
             du = np.linalg.solve(self.J, -r)
         except np.linalg.LinAlgError:
             du = np.linalg.lstsq(self.J, -r, rcond=None)[0]
         move = self.theta * dt * np.abs(du)
         done = bool(np.all(np.abs(du) <= self.tol * u_scale) or np.all(move <= self.pos_tol)
-                    or (self.res_tol > 0.0 and rn <= self.res_tol))
+                    or (self.res_tol > 0.0 and bool(np.all(np.abs(r) <= self.res_tol_dof))))
         return du, move, done
 
     def step(self, t, state, dt, F_old):

@@ -290,7 +290,7 @@ INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "new
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
                    "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink",
-                   "stiffness_every", "no_descent"}
+                   "stiffness_every", "no_descent", "residual_tol_moment"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -444,6 +444,10 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # residual_tol (N, and N mm for torques): a step is also done once its momentum
         # residual is this small -- the faceted contact force's own noise floor; 0 = off
         "residual_tol": c.number(integ, "residual_tol", "integrator", default=0.0, min_value=0.0),
+        # residual_tol_moment (N mm): the torque part of that test, when it should differ from
+        # residual_tol's number (a torque's pose error is ~ a force's times a body length)
+        "residual_tol_moment": c.number(integ, "residual_tol_moment", "integrator", default=None,
+                                        min_value=0.0),
         # cache_margin (mm): contact pairs reuse their tree descent while they move less than
         # this relative to each other (same results; a few Newton iterates and steps of a
         # quasi-static pull; boxes grown by it add a few per cent of leaf tests when recording);

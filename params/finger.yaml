@@ -28,6 +28,9 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # steps and after a failed one (5 or 20 cost more). residual_tol 2 (N, N mm): a step is done
 # once its momentum balance is that close -- the size of the force's jump when one overlap
 # piece splits in two, as the palmar plates do on their heads (1.3 N, 3 N mm measured).
+# (residual_tol_moment, N mm, the torques' part when it should differ: 5 needs ~15 % fewer
+# evaluations but moves the curves by 0.5 deg / 0.8 N, twice their spread over initial dt; 10:
+# 20 % fewer, 1.7 deg.)
 # dt_force 2e-4 s: a step that still fails at that size is stepped across with its best iterate
 # (such a jump has no implicit solution). no_descent fail: a Newton iteration that finds no
 # descent fails the step at once (continue: 6.8k evaluations, 336 refreshes). Together: 4.3-4.7k

@@ -226,6 +226,8 @@ CATALOGUE = [
     ("grow-newton-fraction", setp("integrator.grow_newton", 2.5), "integrator.grow_newton", "integer"),
     ("stiffness-every-zero", setp("integrator.stiffness_every", 0), "integrator.stiffness_every", "positive"),
     ("no-descent-unknown", setp("integrator.no_descent", "retry"), "integrator.no_descent", "continue"),
+    ("residual-tol-moment-negative", setp("integrator.residual_tol_moment", -1), "integrator.residual_tol_moment",
+     ">= 0"),
     ("integrator-is-a-list", setp("integrator", [1, 2]), "integrator", "mapping"),
     ("zero-penetration-limit", setp("limits.max_penetration", 0), "limits.max_penetration", "positive"),
     ("gravity-two-numbers", setp("gravity", [0, -9810]), "gravity", "3"),
