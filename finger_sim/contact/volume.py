@@ -177,60 +177,58 @@ def _obb_disjoint(d0, d1, d2, a00, a01, a02, a10, a11, a12, a20, a21, a22,
 
 
 
-@njit(cache=True)
-def _edge_axes_gap(p, q, n):
-    """Largest gap between triangles p and q (3x3 rows) along the in-plane edge normals of
-    p (unit normal n): a lower bound of their distance (projection is 1-Lipschitz)."""
-    best = 0.0
-    for k in range(3):
-        ex = p[(k + 1) % 3, 0] - p[k, 0]
-        ey = p[(k + 1) % 3, 1] - p[k, 1]
-        ez = p[(k + 1) % 3, 2] - p[k, 2]
-        ux = n[1] * ez - n[2] * ey
-        uy = n[2] * ex - n[0] * ez
-        uz = n[0] * ey - n[1] * ex
-        un = math.sqrt(ux * ux + uy * uy + uz * uz)
-        if un == 0.0:
-            continue
-        plo = 1e300
-        phi = -1e300
-        qlo = 1e300
-        qhi = -1e300
-        for j in range(3):
-            dp = (p[j, 0] * ux + p[j, 1] * uy + p[j, 2] * uz) / un
-            dq = (q[j, 0] * ux + q[j, 1] * uy + q[j, 2] * uz) / un
-            plo = min(plo, dp)
-            phi = max(phi, dp)
-            qlo = min(qlo, dq)
-            qhi = max(qhi, dq)
-        best = max(best, qlo - phi, plo - qhi)
-    return best
+@njit(cache=True, inline="always")
+def _axis_gap(ux, uy, uz, p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
+              q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z):
+    """Gap between triangles p and q along axis u (not unit): their projections' separation
+    over |u|, 0 when they overlap or u is 0. Scalars only, as in the other hot-loop helpers."""
+    un = math.sqrt(ux * ux + uy * uy + uz * uz)
+    if un == 0.0:
+        return 0.0
+    a = p0x * ux + p0y * uy + p0z * uz
+    b = p1x * ux + p1y * uy + p1z * uz
+    c = p2x * ux + p2y * uy + p2z * uz
+    d = q0x * ux + q0y * uy + q0z * uz
+    e = q1x * ux + q1y * uy + q1z * uz
+    f = q2x * ux + q2y * uy + q2z * uz
+    return max(0.0, min(d, e, f) - max(a, b, c), min(a, b, c) - max(d, e, f)) / un
 
 
-@njit(cache=True)
-def _triangle_gap(vA, fA, ta, nA, vb, fB, tb, nb, tv):
-    """Lower bound of the distance between A's triangle ta and B's tb (A frame): the largest
-    separation along the two normals and the six in-plane edge normals. A pair this far
-    apart cannot touch while B moves less than that; conforming surfaces overlap along
-    their normals, so interior pairs of a contact patch are told apart by the edge axes."""
-    for j in range(3):
-        for i in range(3):
-            tv[j, i] = vA[fA[ta, j], i]
-            tv[3 + j, i] = vb[fB[tb, j], i]
+@njit(cache=True, inline="always")
+def _edge_axes_gap(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
+                   q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, nx, ny, nz):
+    """Largest gap between triangles p and q along the in-plane edge normals n x edge of p
+    (unit normal n): a lower bound of their distance (projection is 1-Lipschitz)."""
     g = 0.0
-    for side in range(2):
-        o = 3 * side                     # the triangle whose plane separates
-        m = 3 - o
-        n = nA[ta] if side == 0 else nb
-        lo = 1e300
-        hi = -1e300
-        for j in range(3):
-            d = ((tv[m + j, 0] - tv[o, 0]) * n[0] + (tv[m + j, 1] - tv[o, 1]) * n[1] +
-                 (tv[m + j, 2] - tv[o, 2]) * n[2])
-            lo = min(lo, d)
-            hi = max(hi, d)
-        g = max(g, lo, -hi)
-    return max(g, _edge_axes_gap(tv[:3], tv[3:], nA[ta]), _edge_axes_gap(tv[3:], tv[:3], nb))
+    for k in range(3):
+        if k == 0:
+            ex, ey, ez = p1x - p0x, p1y - p0y, p1z - p0z
+        elif k == 1:
+            ex, ey, ez = p2x - p1x, p2y - p1y, p2z - p1z
+        else:
+            ex, ey, ez = p0x - p2x, p0y - p2y, p0z - p2z
+        g = max(g, _axis_gap(ny * ez - nz * ey, nz * ex - nx * ez, nx * ey - ny * ex,
+                             p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
+                             q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z))
+    return g
+
+
+@njit(cache=True, inline="always")
+def _triangle_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, bx0, by0, bz0, bx1, by1, bz1,
+                  bx2, by2, bz2, na0, na1, na2, nb0, nb1, nb2):
+    """Lower bound of the distance between triangles a (normal na) and b (normal nb): the
+    largest separation along the two normals and the six in-plane edge normals. A pair this
+    far apart cannot touch while B moves less than that; conforming surfaces overlap along
+    their normals, so interior pairs of a contact patch are told apart by the edge axes.
+    Scalars in (array views per call cost half of a descent-cache recording)."""
+    g = _axis_gap(na0, na1, na2, ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
+                  bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2)
+    g = max(g, _axis_gap(nb0, nb1, nb2, ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
+                         bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2))
+    g = max(g, _edge_axes_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
+                              bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2, na0, na1, na2))
+    return max(g, _edge_axes_gap(bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2,
+                                 ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, nb0, nb1, nb2))
 
 
 @njit(cache=True, inline="always")
@@ -707,7 +705,11 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             if min(da0, da1, da2) > grow or max(da0, da1, da2) < -grow:
                 pass        # beyond the margin on one side of A's plane: not recorded
             elif nrec >= 0 and nrec < tris.shape[0]:
-                gap = _triangle_gap(vA, fA, ta, nA, vb, fB, tb, tnrm[kb], tv)
+                gap = _triangle_gap(
+                    vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
+                    vA[i2, 0], vA[i2, 1], vA[i2, 2], vb[j0, 0], vb[j0, 1], vb[j0, 2],
+                    vb[j1, 0], vb[j1, 1], vb[j1, 2], vb[j2, 0], vb[j2, 1], vb[j2, 2],
+                    na0, na1, na2, tnrm[kb, 0], tnrm[kb, 1], tnrm[kb, 2])
                 if gap <= grow:     # else beyond the margin along a separating axis
                     tris[nrec, 0] = ka
                     tris[nrec, 1] = kb
