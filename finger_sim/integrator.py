@@ -172,8 +172,8 @@ class Integrator:
         self._Kc_age += 1
         return self.theta ** 2 * dt * self._Kc
 
-    def _update(self, r, rn, u_scale, dt):
-        """Newton update du of the current iterate (residual r, max |r| rn), the body motion
+    def _update(self, r, u_scale, dt):
+        """Newton update du of the current iterate (residual r), the body motion
         it makes, and whether the iterate counts as converged: the update is negligible in
         velocity, or in position (the contact force is only piecewise smooth -- quadrature,
         facets -- so the last digits of velocity can keep flipping while the pose is fixed),
@@ -210,7 +210,7 @@ class Integrator:
         best = (new, rn)
         for it in range(1, self.max_newton + 1):
             self.n_newton += 1
-            du, move, done = self._update(r, rn, u_scale, dt)
+            du, move, done = self._update(r, u_scale, dt)
             if done:
                 # the update left is below the tolerance (or the force is at its noise
                 # floor): keep the current iterate, whose loads self.ev holds, rather than
@@ -256,7 +256,7 @@ class Integrator:
         else:
             # the last update's iterate gets the same test (a solve, no force evaluation):
             # 40 of the default flexion's 280 failed steps had converged there
-            if np.isfinite(rn) and self._update(r, rn, u_scale, dt)[2]:
+            if np.isfinite(rn) and self._update(r, u_scale, dt)[2]:
                 return new, self.max_newton
         self.J = None
         self._Kc = None     # a failed step refreshes the contact stiffness for its retry (even

@@ -26,9 +26,7 @@ def pytest_configure(config):
         make_geometry(ROOT / "params" / "geometry.yaml", d, 12)
         m = compile_scene(validate_scene(load_finger(ROOT / "params" / "finger.yaml", sets=[f"meshes={d}"]),
                                          "finger"))
-        s = Simulation(m)
-        s.integ.assembler.assemble(s.state, s.ev, 1e-3, 1.0)
-        s.advance_to(1e-4)            # contact, ligaments, paths, joints, the hybrid Jacobian
+        Simulation(m).advance_to(1e-4)    # contact, ligaments, paths, joints, the hybrid Jacobian
     Simulation(load_model(ROOT / "examples" / "socket.yaml")).advance_to(2e-3)
 
 
