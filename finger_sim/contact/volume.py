@@ -215,16 +215,15 @@ def _edge_axes_gap(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
 
 @njit(cache=True, inline="always")
 def _triangle_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, bx0, by0, bz0, bx1, by1, bz1,
-                  bx2, by2, bz2, na0, na1, na2, nb0, nb1, nb2):
+                  bx2, by2, bz2, na0, na1, na2, nb0, nb1, nb2, g_a):
     """Lower bound of the distance between triangles a (normal na) and b (normal nb): the
     largest separation along the two normals and the six in-plane edge normals. A pair this
     far apart cannot touch while B moves less than that; conforming surfaces overlap along
     their normals, so interior pairs of a contact patch are told apart by the edge axes.
+    g_a: the separation along na, which the caller has from b's distances to a's plane.
     Scalars in (array views per call cost half of a descent-cache recording)."""
-    g = _axis_gap(na0, na1, na2, ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
-                  bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2)
-    g = max(g, _axis_gap(nb0, nb1, nb2, ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
-                         bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2))
+    g = max(g_a, _axis_gap(nb0, nb1, nb2, ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
+                           bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2))
     g = max(g, _edge_axes_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
                               bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2, na0, na1, na2))
     return max(g, _edge_axes_gap(bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2,
@@ -702,14 +701,15 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             da0 = (vb[j0, 0] - vA[i0, 0]) * na0 + (vb[j0, 1] - vA[i0, 1]) * na1 + (vb[j0, 2] - vA[i0, 2]) * na2
             da1 = (vb[j1, 0] - vA[i0, 0]) * na0 + (vb[j1, 1] - vA[i0, 1]) * na1 + (vb[j1, 2] - vA[i0, 2]) * na2
             da2 = (vb[j2, 0] - vA[i0, 0]) * na0 + (vb[j2, 1] - vA[i0, 1]) * na1 + (vb[j2, 2] - vA[i0, 2]) * na2
-            if min(da0, da1, da2) > grow or max(da0, da1, da2) < -grow:
+            g_a = max(0.0, min(da0, da1, da2), -max(da0, da1, da2))   # B's gap from A's plane
+            if g_a > grow:
                 pass        # beyond the margin on one side of A's plane: not recorded
             elif nrec >= 0 and nrec < tris.shape[0]:
                 gap = _triangle_gap(
                     vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
                     vA[i2, 0], vA[i2, 1], vA[i2, 2], vb[j0, 0], vb[j0, 1], vb[j0, 2],
                     vb[j1, 0], vb[j1, 1], vb[j1, 2], vb[j2, 0], vb[j2, 1], vb[j2, 2],
-                    na0, na1, na2, tnrm[kb, 0], tnrm[kb, 1], tnrm[kb, 2])
+                    na0, na1, na2, tnrm[kb, 0], tnrm[kb, 1], tnrm[kb, 2], g_a)
                 if gap <= grow:     # else beyond the margin along a separating axis
                     tris[nrec, 0] = ka
                     tris[nrec, 1] = kb
