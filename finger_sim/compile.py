@@ -13,7 +13,7 @@ from .model import Model
 from .quat import quat_from_euler_deg, quat_to_mat, quat_mul, quat_conj, quat_from_rotvec
 from .spec import SpecError
 
-JOINT_TYPES = {"revolute": 0, "prismatic": 1, "weld": 2}
+JOINT_TYPES = {"revolute": 0, "prismatic": 1, "weld": 2, "hold": 3}
 DAMPING_RATIO = 1.0  # penalty joints are critically damped against the lighter body
 
 
@@ -156,8 +156,8 @@ def compile_scene(spec: dict, meta: dict | None = None) -> Model:
         axis /= np.linalg.norm(axis)
         R1, R2 = quat_to_mat(q0[b1]), quat_to_mat(q0[b2])
         qrel = quat_mul(quat_conj(q0[b1]), q0[b2])  # R2 = R1 Rrel at the initial pose
-        if j["type"] == "weld" and j.get("angle") is not None:
-            # weld rotated by `angle` about the axis from the initial pose
+        if j["type"] in ("weld", "hold") and j.get("angle") is not None:
+            # weld / hold rotated by `angle` about the axis from the initial pose
             qa = quat_from_rotvec(R1.T @ axis * j["angle"] * units.DEGREE)
             qrel = quat_mul(qa, qrel)
         j_names.append(name)

@@ -337,6 +337,10 @@ def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
         e1, e2 = _perp(n)
         sl = scale(jk[jn], jc[jn])
         sr = scale(jkr[jn], jcr[jn])
+        if jtype[jn] == 3:
+            # hold: the twist about n only
+            _add_rot(J, col, i, j, n, sr)
+            continue
         if jtype[jn] == 1:
             _add_row(J, col, i, p2 - x[i], j, p2 - x[j], e1, sl)
             _add_row(J, col, i, p2 - x[i], j, p2 - x[j], e2, sl)

@@ -1,4 +1,4 @@
-"""Joints as stiff penalty constraints between two bodies (revolute, prismatic, weld).
+"""Joints as stiff penalty constraints between two bodies (revolute, prismatic, weld, hold).
 
 Every body stays a 6-DOF body; a joint adds restoring loads (N, N mm) that hold it:
   anchor error  d = p2 - p1 (mm)              -> F2 = -k d - c d_dot, F1 = -F2 (at p2)
@@ -6,6 +6,10 @@ Every body stays a 6-DOF body; a joint adds restoring loads (N, N mm) that hold 
       driven to a target s(t) with the same k, or loaded by a force f(t))
   revolute axis error  e = a2 x a1             -> tau2 = kr e - cr (w2 - w1)_perp
   weld / prismatic rotation error  phi = log(R2 (R1 Rrel)^T) -> tau2 = -kr phi - cr (w2 - w1)
+  hold: only the twist of R2 (R1 Rrel)^T about the axis n (swing-twist split of its
+     quaternion, 2 atan2(q_vec . n, q_w)) -> tau2 = -kr twist n - cr (n . (w2 - w1)) n;
+     the anchor and the other two rotations are free (a joint held at an angle that
+     still seats itself: the finger's bones on their ligaments and cartilage)
 With the implicit integrator the stiffness only limits the error, not the step:
 k = 1e6 N/mm holds 1e-3 mm up to 1000 N. Damping defaults to critical for the
 lighter body (compile.py). The drive reaction along a prismatic axis is reported as
@@ -23,6 +27,7 @@ from .quat import quat_mul, quat_conj, quat_to_rotvec
 REVOLUTE = 0
 PRISMATIC = 1
 WELD = 2
+HOLD = 3
 DRIVE_NONE = 0
 DRIVE_DISPLACEMENT = 1
 DRIVE_FORCE = 2
@@ -72,6 +77,9 @@ def joint_forces(jtype, b1, b2, a1, a2, ax1, ax2, qrel, k, kr, c, cr, drive, dri
             out_pos[j] = s
             out_force[j] = fa
             out_err_lin[j] = math.sqrt(dperp @ dperp)
+        elif jtype[j] == HOLD:
+            out_err_lin[j] = 0.0
+            out_force[j] = 0.0
         else:
             F2 += -k[j] * d - c[j] * dd
             out_err_lin[j] = math.sqrt(d @ d)
@@ -88,6 +96,15 @@ def joint_forces(jtype, b1, b2, a1, a2, ax1, ax2, qrel, k, kr, c, cr, drive, dri
             qe = quat_mul(qr, quat_conj(qrel[j]))
             rv = quat_to_rotvec(qe)
             out_pos[j] = rv @ ax1[j]
+        elif jtype[j] == HOLD:
+            qt = quat_mul(q[i1], qrel[j])
+            qe = quat_mul(q[i2], quat_conj(qt))
+            if qe[0] < 0.0:
+                qe = -qe
+            tw = 2.0 * math.atan2(qe[1] * n[0] + qe[2] * n[1] + qe[3] * n[2], qe[0])
+            T2 += (-kr[j] * tw - cr[j] * (dw @ n)) * n
+            out_err_rot[j] = abs(tw)
+            out_pos[j] = tw
         else:
             # target orientation R1 Rrel; error rotation in world axes
             qt = quat_mul(q[i1], qrel[j])

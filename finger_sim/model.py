@@ -43,14 +43,14 @@ class Model:
 
     # joints: penalty constraints (see joints.py)
     joint_names: list           # (njoint,) str
-    joint_type: np.ndarray      # (njoint,) int64: 0 revolute, 1 prismatic, 2 weld
+    joint_type: np.ndarray      # (njoint,) int64: 0 revolute, 1 prismatic, 2 weld, 3 hold
     joint_b1: np.ndarray        # (njoint,) int64 parent body
     joint_b2: np.ndarray        # (njoint,) int64 child body
     joint_a1: np.ndarray        # (njoint, 3) anchor in b1 COM frame, mm
     joint_a2: np.ndarray        # (njoint, 3) anchor in b2 COM frame, mm
     joint_axis1: np.ndarray     # (njoint, 3) unit axis in b1 frame
     joint_axis2: np.ndarray     # (njoint, 3) unit axis in b2 frame
-    joint_qrel: np.ndarray      # (njoint, 4) target rotation of b2 relative to b1 (weld, prismatic)
+    joint_qrel: np.ndarray      # (njoint, 4) target rotation of b2 relative to b1 (weld, prismatic, hold)
     joint_k: np.ndarray         # (njoint,) N/mm linear penalty stiffness
     joint_kr: np.ndarray        # (njoint,) N mm/rad rotational penalty stiffness
     joint_c: np.ndarray         # (njoint,) N s/mm linear penalty damping

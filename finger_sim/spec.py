@@ -597,7 +597,7 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
             continue
         j = c.mapping(j, p)
         c.known_keys(j, p, JOINT_KEYS)
-        jt = c.choice(j, "type", p, ("revolute", "prismatic", "weld"), required=True)
+        jt = c.choice(j, "type", p, ("revolute", "prismatic", "weld", "hold"), required=True)
         par = body_ref(j, "parent", p)
         chi = body_ref(j, "child", p)
         if par is not None and par == chi:
@@ -606,7 +606,7 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         axis = c.vector(j, "axis", p, default=[0.0, 0.0, 1.0], nonzero=True)
         joints[name] = {
             "type": jt, "parent": par, "child": chi,
-            "anchor": c.vector(j, "anchor", p, required=(jt != "weld"), default=None),
+            "anchor": c.vector(j, "anchor", p, required=(jt not in ("weld", "hold")), default=None),
             "axis": axis if axis is not None else [0.0, 0.0, 1.0],
             "stiffness": c.number(j, "stiffness", p, default=1e6, positive=True),
             "rotational_stiffness": c.number(j, "rotational_stiffness", p, default=1e8, positive=True),

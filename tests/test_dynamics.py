@@ -218,3 +218,45 @@ def test_both_newton_jacobians_give_the_same_spring_motion(kind):
         v = fsolve(res, v, xtol=1e-10)
         x = x + dt * v
     assert np.allclose(sim.x[1, :2], x, atol=1e-7)
+
+
+@pytest.mark.parametrize("kind", ["analytic", "fd"])
+def test_hold_joint_is_a_torsion_spring_about_its_axis_and_leaves_the_rest_free(kind):
+    """A hold keeps only the twist about its axis: a cube started 2 deg off its held angle
+    swings about z with period 2 pi sqrt(I / kr), drifts at its initial velocity (no
+    translation constraint), and keeps its spin about x (isotropic inertia, and no torque
+    off the axis)."""
+    kr, a0, dt = 1e-4, 2.0, 2e-5        # N mm/rad: a period of ~8 ms for the 0.064 g cube
+    scene = {
+        "integrator": {"dt": dt, "dt_max": dt, "theta": 0.5, "newton_tol": 1e-12, "max_newton": 20,
+                       "jacobian": kind},
+        "bodies": {"cube": {"mesh": {"primitive": "box", "extents": [4, 4, 4]}, "density": 1.0,
+                            "position": [1.0, 2.0, 3.0], "velocity": [3.0, -1.0, 2.0]}},
+        "joints": {"h": {"type": "hold", "parent": "world", "child": "cube", "axis": [0, 0, 1],
+                         "angle": a0, "rotational_stiffness": kr, "rotational_damping": 0.0}},
+    }
+    m = model_of(scene)
+    I = m.body_inertia[1]
+    assert np.allclose(I, I[0, 0] * np.eye(3), rtol=1e-9)
+    T_ref = 2 * math.pi * math.sqrt(I[2, 2] / m.joint_kr[0])
+    sim = Simulation(m)
+    ts, tw = [], []
+    for i in range(1, int(2.3 * T_ref / dt)):
+        sim.advance_to(i * dt)
+        ts.append(sim.t)
+        tw.append(sim.ev.joint_pos[0])
+    ts, tw = np.array(ts), np.array(tw)
+    assert np.max(np.abs(tw)) == pytest.approx(math.radians(a0), rel=2e-3)     # no damping
+    idx = np.nonzero((tw[:-1] < 0) & (tw[1:] >= 0))[0]
+    tc = ts[idx] - tw[idx] * (ts[idx + 1] - ts[idx]) / (tw[idx + 1] - tw[idx])
+    assert len(tc) >= 2
+    assert np.mean(np.diff(tc)) == pytest.approx(T_ref, rel=2e-3)
+    assert np.allclose(sim.x[1], np.array([1.0, 2.0, 3.0]) + sim.t * np.array([3.0, -1.0, 2.0]), atol=1e-9)
+    assert np.allclose(sim.ev.f[1], 0.0, atol=1e-12)
+
+    scene["bodies"]["cube"]["angular_velocity"] = [30.0, 0.0, 0.0]      # deg/s
+    scene["joints"]["h"]["angle"] = 0.0
+    sim = Simulation(model_of(scene))
+    sim.advance_to(0.3 * T_ref)
+    assert sim.w[1][0] == pytest.approx(math.radians(30.0), rel=1e-9)      # the swing is free
+    assert abs(sim.ev.tau[1][0]) < 1e-12

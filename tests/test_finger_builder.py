@@ -115,3 +115,18 @@ def test_fdp_keeps_its_dip_moment_arm_in_flexion():
     l60 = _fdp_length(["pose.pip=30", "pose.dip=60"])
     arm = (l0 - l60) / np.radians(60.0)
     assert 4.2 <= arm <= 6.0, arm
+
+
+def test_holds_pose_the_finger_and_hold_only_the_flexion():
+    """holds.<joint>.angle poses the bones there with a hold joint (flexion only, the bones
+    still seat) and keeps the joint's contact, unlike a weld; bad entries name the field."""
+    from finger_sim.finger.measures import joint_flexions
+    params = load_finger(FINGER, sets=["holds.pip.angle=30", "holds.dip.angle=15"])
+    assert params["joints"]["pip_hold"]["type"] == "hold" and params["joints"]["dip_hold"]["type"] == "hold"
+    assert {"pip", "dip"} <= {c["name"] for c in params["contacts"]}
+    m = compile_scene(validate_scene(params, str(FINGER)))
+    assert np.allclose(joint_flexions(m, m.body_q0), (30.0, 15.0), atol=1e-6)
+    with pytest.raises(SpecError, match=r"holds\.pip: expected \{angle: degrees\}"):
+        load_finger(FINGER, sets=["holds.pip=open"])
+    with pytest.raises(SpecError, match=r"holds\.mcp: expected pip or dip"):
+        load_finger(FINGER, sets=["holds.mcp.angle=10"])

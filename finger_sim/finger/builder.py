@@ -53,7 +53,7 @@ def _world(assembly, body, p):
 
 
 FINGER_KEYS = {"name", "kind", "meshes", "density", "mass_scale", "contact", "integrator", "limits",
-               "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds",
+               "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds", "holds",
                "gravity", "protocols", "fdp_force", "estimates", "pose", "rest_lengths"}
 ELEMENT_KEYS = {"type", "k", "eps_star", "enabled", "scale", "rest_length", "damping"}
 
@@ -110,6 +110,13 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
         prox, dist, _ = JOINT_BONES[name]
         # the bones are posed at the weld's angle (see _pose), so the weld holds the initial pose
         joints[f"{name}_weld"] = {"type": "weld", "parent": prox, "child": dist,
+                                  "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
+    for name, jt in (finger.get("holds") or {}).items():
+        if name not in JOINT_BONES or name in (finger.get("welds") or {}):
+            raise SpecError([f"{source}: holds.{name}: expected pip or dip, not also welded"])
+        prox, dist, _ = JOINT_BONES[name]
+        # posed at the hold's angle (see _pose); only the flexion is held, the bones still seat
+        joints[f"{name}_hold"] = {"type": "hold", "parent": prox, "child": dist,
                                   "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
     scene["joints"] = joints
     c = dict(finger.get("contact", {}))
@@ -435,7 +442,11 @@ def _pose(scene, finger, assembly, lm, source):
             raise SpecError([f"{source}: pose.{j}: expected pip or dip with an angle in degrees"])
         pose[j] = float(a)
     # a welded joint is held at its weld's angle, whatever the starting pose says
-    pose.update({j: float(w.get("angle", 0.0)) for j, w in (finger.get("welds") or {}).items()})
+    for key in ("welds", "holds"):
+        for j, w in (finger.get(key) or {}).items():
+            if not isinstance(w, dict) or not isinstance(w.get("angle", 0.0), (int, float)):
+                raise SpecError([f"{source}: {key}.{j}: expected {{angle: degrees}}, found {w!r}"])
+            pose[j] = float(w.get("angle", 0.0))
     if not any(pose.values()):
         return
     bodies, joints = scene["bodies"], scene["joints"]
