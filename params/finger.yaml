@@ -67,19 +67,21 @@ fdp: {k: 5000, eps_star: 0.01}
 # (one that is longest at rest keeps the table's eps* above). The table's eps* belong to the
 # reference geometry; these belong to ours. Other modes: extended (zero strain at the
 # assembled extended pose, the table's eps*); {mode: rest_pose, pip: 30, dip: 15} (strain
-# eps*/4 there, the table's eps*). estimate-ligaments refines them by simulated flexions.
+# eps*/4 there, the table's eps*). estimate-ligaments refines them on the simulated bones.
 rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
 # The simulated estimates (`--protocol estimate-ligaments`, MODEL.md sec. 3 on this model's
-# own flexion) replace the range mode's eps* and rest lengths while this file exists; an
+# seated bones, held static at rest and along the range) replace the range mode's eps* and
+# rest lengths while this file exists; an
 # explicit --set or overlay still wins. The shipped file is that protocol's output on the
 # default mesh; `--set protocols.estimate-ligaments.write=true` rewrites it, `--set
 # estimates=null` runs without it. Why: the rigid poses put the PIP PCL central 0.15 mm
 # longer at rest than the simulated joint, which seats the middle phalanx differently; with
 # the range mode's l0 that segment never carried force in a flexion (0.115 N at rest now).
 estimates: estimated_ligaments.yaml
-# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.86, DIP
-# 13.59 deg, settled to 0.002 deg from here and from PIP 26.2); the FDP starts just taut there.
-pose: {pip: 30.9, dip: 13.6}
+# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.11, DIP
+# 14.01 deg from PIP 30.9 / DIP 13.6); the FDP starts just taut there. DIP 13.8, not 14.0:
+# posed at 14.0 the DIP plate's seat overlaps the MP head by 0.02 mm at the start.
+pose: {pip: 30.1, dip: 13.8}
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
 drive: {ramp: {rate: 10.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start

@@ -55,6 +55,19 @@ def test_rest_length_is_read_where_the_flexion_passes_the_resting_angle():
     assert estimate._at(length, rows["pip"]) == pytest.approx(0.5 * (length[4] + length[5]))
 
 
+def test_lengths_held_at_rest_give_l_rest_and_the_range_gives_l_max():
+    """With `rest` (the held settle's lengths) l_rest is taken from it, not from a crossing;
+    l_max is the range's longest (parabola vertex at an interior peak)."""
+    along = np.array([6.9, 7.05, 7.02, 6.8])            # interior peak between poses 1 and 2
+    data = {"pip_pcl_central_ulnar_length_mm": along}
+    names = [("pip_pcl_central_ulnar", ("ligaments", "pip", "pcl_central", "ulnar"), "pip")]
+    est, warn = estimate.estimate_from_run(data, names, rest={"pip_pcl_central_ulnar": 7.0})
+    lr, lm, e, l0 = est["pip_pcl_central_ulnar"]
+    assert not warn and lr == 7.0 and lm == pytest.approx(estimate.longest(along)) and lm > 7.05
+    assert (e, l0) == pytest.approx(estimate_parameters(7.0, lm))
+    assert (lr - l0) / l0 == pytest.approx(e / 4, rel=1e-12)
+
+
 def test_longest_length_between_samples_is_the_parabola_vertex():
     t = np.linspace(0.0, 1.0, 11)
     q = 7.0 - 3.0 * (t - 0.437) ** 2              # peak 7.0 between samples 4 and 5
@@ -103,9 +116,17 @@ def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_p
     out = tmp_path / "est"
     code = main(["run", str(params), "--protocol", "estimate-ligaments", "--out", str(out),
                  "--set", f"meshes={coarse}", "--set", "protocols.estimate-ligaments.max_iter=1",
-                 "--set", "protocols.estimate-ligaments.write=true", "--set", "drive.ramp.start_time=0.05",
-                 "--t-end", "0.2", "-q"])
+                 "--set", "protocols.estimate-ligaments.write=true", "--set", "protocols.estimate-ligaments.steps=2",
+                 "--set", "protocols.estimate-ligaments.hold_s=0.06", "-q"])
     assert code == 0
+    # every length is read in a settle held at the resting angles or along the range's path
+    for it in (0, 1):
+        held = sorted(p.name for p in (out / f"iteration_{it}").iterdir())
+        assert held == ["pip_0_dip_0", "pip_47.5_dip_35", "pip_95_dip_70", "rest"]
+    from finger_sim.io import read_csv
+    rest = read_csv(out / "iteration_1" / "rest" / "timeseries.csv")
+    assert rest["pip_flexion_deg"][-1] == pytest.approx(30.0, abs=0.01)
+    assert rest["dip_flexion_deg"][-1] == pytest.approx(15.0, abs=0.01)
     s = json.loads((out / "summary.json").read_text())
     assert s["iterations"] == 2 and len(s["ligaments"]) == 22
     import csv

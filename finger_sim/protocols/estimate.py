@@ -1,34 +1,38 @@
 """P13 estimate-ligaments: the mechanostat iteration of MODEL.md section 3.
 
 Assumption: every ligament's strain is eps*/4 at the joint's resting angle and 5 eps*/4
-at its longest over the range of motion. From the lengths l_rest and l_max of a flexion
-run:
+at its longest over the range of motion. From the lengths l_rest and l_max:
     eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
-Iteration 0 runs the flexion from the assembled extended pose with every ligament a
-tension-only linear spring unstrained there (k = K / l0, the law's slope beyond its toe);
-each further iteration runs it (from start_pose, default PIP 26.2 / DIP 13.5 deg, below
-the resting angles) with the
-Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
-every ligament or max_iter is reached. K stays as given.
-The range of motion is full extension to full flexion: l_max is the longest of the run
-(between samples at an interior peak, the parabola through the three around it) and of
-the lengths at the extended pose (iteration 0's first sample; the later runs start near
-rest and would otherwise miss the ligaments that are longest in extension).
+Iteration 0 runs the params as they are without an earlier estimate (rest_lengths mode
+range by default: the same assumption on rigidly posed bones); each further iteration runs
+the Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
+every ligament or max_iter is reached. K stays as given. MODEL.md starts from linear
+springs; here they would be unstrained in extension, and held at PIP 70 deg they crush the
+PIP (1 mm penetration).
+Each iteration measures the lengths on the simulated (seated) bones, never on rigidly
+posed ones (the PIP PCL central seats 0.15 mm shorter than posed), in static poses: the
+finger settled for hold_s (0.3 s) with its PIP and DIP flexions held (`holds`, a joint
+that holds only the flexion, so the bones still seat on their cartilage and ligaments),
+seated by a small FDP force (seat_force, 1 N) with drag, Newton run to its position
+tolerance (residual_tol 0). Such an equilibrium does not depend on the step-size history;
+the band of every length over each settle's last 0.05 s is kept in estimation.csv. Read
+instead in a flexion (earlier versions), the lengths carried its dynamics and step sizes,
+about 1 um, which kept the small-range ligaments (PCL central) from settling better than
+1e-2.
+  * l_rest: held at the resting angles.
+  * l_max: the longest over the range of motion, held at `steps` + 1 (6) poses from full
+    extension to `range` (PIP 95 / DIP 70 deg, about where the default flexion stops), both
+    joints flexed together; at an interior peak the vertex of the parabola through the
+    three poses around it.
 Resting angles (documented choice): PIP 30 deg (MODEL.md section 7); DIP 15 deg (the
-resting DIP of a relaxed finger is about half the PIP's). PIP ligaments and the ORL are
-measured where the flexion passes PIP = 30 deg, DIP ligaments where it passes DIP = 15
-deg, interpolated between the two samples around the crossing; when the run does not
-reach that angle, its nearest sample is used and a warning is printed.
+resting DIP of a relaxed finger is about half the PIP's).
 Output: DIR/estimated_ligaments.yaml, an overlay of eps_star and rest_length per
 ligament, and DIR/estimation.csv with every iteration. With
 `--set protocols.estimate-ligaments.write=true` the overlay is also written to the file
 the params' `estimates:` key names (params/estimated_ligaments.yaml for the default
 model), which every later run of that model then loads; write=PATH writes it elsewhere.
-Settings (protocols.estimate-ligaments): tol (1e-3), max_iter (8), start_pose, write, and
-residual_tol (N, N mm; default 0) for its flexion runs in place of the integrator's: the
-iteration reads ligament lengths to about a micrometre, which the flexion default's 2 N
-(the size of a contact force jump) blurs. Measured on the default model: the largest change
-per iteration levels off at 1.2-1.5e-3 with 0, and at 1.7e-2 with 2.
+Settings (protocols.estimate-ligaments): tol (1e-3), max_iter (8), hold_s (0.3), steps (5),
+range ({pip, dip} deg), seat_force (N, 1.0), write.
 """
 from __future__ import annotations
 
@@ -40,11 +44,17 @@ import yaml
 
 from ..forces.ligament import estimate_parameters
 from ..finger.builder import load_params
-from .common import Context, print_table, write_rows, write_summary
-from .flexion import run_flexion
+from .common import Context, print_table, simulate, write_rows, write_summary
+from .experiments import force_params
 
 REST_DEG = {"pip": 30.0, "dip": 15.0}
-START_POSE = {"pip": 26.2, "dip": 13.5}
+HOLD_S = 0.3
+# the range's end: about where the default flexion stops (PIP 97 / DIP 71 deg). Held at
+# PIP 100 / DIP 80 the dorsal PCLs pull 60 N and the settle's step size collapses.
+RANGE_DEG = {"pip": 95.0, "dip": 70.0}
+BAND_S = 0.05          # s: the end of each held settle over which its lengths' band is taken
+RESIDUAL_TOL = 0.05    # N, N mm: Newton's residual test in the held settles (0.05 um at 1000 N/mm)
+HELD_DRAG = 2000.0     # 1/s: at 40 (force protocols) the axial rotation of the MP rattles +-0.2 deg
 
 
 def ligament_names(params: dict):
@@ -107,14 +117,16 @@ def longest(q):
     return float(q[k])
 
 
-def estimate_from_run(data, names, extended=None):
-    """{name: (l_rest, l_max, eps*, l0)}, warnings. `extended` ({name: mm}) adds the lengths
-    at full extension to the range when the run starts flexed."""
-    rows, warn = rest_lengths(data)
+def estimate_from_run(data, names, extended=None, rest=None):
+    """{name: (l_rest, l_max, eps*, l0)}, warnings. `extended` ({name: mm}) adds lengths
+    outside the run (full extension) to the range; `rest` ({name: mm}) gives l_rest, else it
+    is read where the run passes the resting angles."""
+    rows, warn = rest_lengths(data) if rest is None else ({}, [])
     est = {}
     for name, _, j in names:
         L = data[f"{name}_length_mm"]
-        l_rest, l_max = _at(L, rows[j]), longest(L)
+        l_rest = _at(L, rows[j]) if rest is None else float(rest[name])
+        l_max = longest(L)
         if extended is not None:
             l_max = max(l_max, float(extended[name]))
         if l_max <= l_rest * (1 + 1e-9):
@@ -125,6 +137,33 @@ def estimate_from_run(data, names, extended=None):
         eps, l0 = estimate_parameters(l_rest, l_max)
         est[name] = (l_rest, l_max, float(eps), float(l0))
     return est, warn
+
+
+def held_lengths(ctx: Context, params: dict, names, pip: float, dip: float, out: Path, t_end: float,
+                 seat_force: float = 1.0, residual_tol: float = RESIDUAL_TOL):
+    """({name: length mm}, {name: band mm}) of the finger settled for t_end with its PIP and
+    DIP flexions held at (pip, dip) deg: the lengths at the end and their spread over the
+    last BAND_S. Drag HELD_DRAG, Newton's residual test at residual_tol."""
+    # a small tendon force seats the bones (with none, slack ligaments let them drift: 43 um
+    # over the last 0.1 s at PIP 40); drag speeds the settling and vanishes at rest
+    p = force_params(params, [[0.0, 0.0], [0.05, seat_force], [1e3, seat_force]])
+    p.pop("welds", None)
+    p["holds"] = {"pip": {"angle": float(pip)}, "dip": {"angle": float(dip)}}
+    # dt_min: a settle whose steps collapse stops (with its time, body and pair) instead of
+    # crawling for minutes. The params' mass_scale stays: with real masses (1) the start from
+    # the rigidly posed bones is violent (a PIP held at 76 deg went 1.1 mm deep).
+    p["integrator"] = {**(p.get("integrator") or {}), "residual_tol": float(residual_tol), "drag": HELD_DRAG,
+                       "dt_min": 1e-5}
+    code, data, info, _ = simulate(ctx, p, out, t_end, info={"protocol": "estimate-ligaments held"},
+                                   name=f"estimate-ligaments held at PIP {pip:g} / DIP {dip:g} deg")
+    t = data["t_s"]
+    if code != 0 or len(t) < 2:
+        raise RuntimeError(f"held settle at PIP {pip:g} / DIP {dip:g} deg ended with {info.get('status')} "
+                           f"({info.get('error', '')}); see {out}")
+    tail = t >= t[-1] - BAND_S - 1e-9
+    lengths = {n: float(data[f"{n}_length_mm"][-1]) for n, _, _ in names}
+    band = {n: float(np.ptp(data[f"{n}_length_mm"][tail])) for n, _, _ in names}
+    return lengths, band
 
 
 def apply_estimates(params, names, est, linear=False):
@@ -159,42 +198,47 @@ def protocol(ctx: Context) -> int:
     opts = ctx.protocol_options("estimate-ligaments")
     tol = float(opts.get("tol", 1e-3))
     max_iter = int(opts.get("max_iter", 8))
-    # the later runs start below the resting angles (the rest of the range-mode model), so
-    # the settling and the pull pass PIP 30 / DIP 15 whatever the current model rests at
-    start = {j: float(a) for j, a in (opts.get("start_pose") or START_POSE).items()}
+    hold_s = float(opts.get("hold_s", HOLD_S))
+    steps = int(opts.get("steps", 5))
+    seat = float(opts.get("seat_force", 1.0))
     names = ligament_names(ctx.params)
     # the table's values (with the user's edits), not those of an earlier estimate
     table = load_params(ctx.params_path, ctx.overlays, list(ctx.sets) + ["estimates=null"])
     ref = {n: float(_entry(table, key)["eps_star"]) for n, key, _ in names}
-    params = copy.deepcopy(ctx.params)
-    params.setdefault("integrator", {})["residual_tol"] = float(opts.get("residual_tol", 0.0))
-    for _, key, _ in names:
-        _entry(params, key)["type"] = "spring"
-        _entry(params, key).pop("rest_length", None)    # iteration 0: lengths at the assembled pose
-    # ... so iteration 0 starts there, unstrained, and flexes through the resting angles
-    params["pose"] = {"pip": 0.0, "dip": 0.0}
+    end = opts.get("range") or RANGE_DEG
+    end = (float(end.get("pip", RANGE_DEG["pip"])), float(end.get("dip", RANGE_DEG["dip"])))
+    if steps < 2 or min(end) <= 0:
+        raise ValueError(f"estimate-ligaments: expected steps >= 2 and a positive range, found {steps}, {end}")
+    path = [(k / steps * end[0], k / steps * end[1]) for k in range(steps + 1)]
+    # iteration 0: the params without an earlier estimate (see the module docstring)
+    params = copy.deepcopy(table)
     history, prev, code, warn, last = [], None, 0, [], "one iteration"
     converged = False
     for it in range(max_iter + 1):
-        code, data, info, _ = run_flexion(ctx, out=ctx.out / f"iteration_{it}", params=params,
-                                          name=f"estimate-ligaments iteration {it}")
-        if len(data["t_s"]) < 3:
-            print(f"estimate-ligaments: flexion run of iteration {it} ended with {info.get('status')}")
+        it_dir = ctx.out / f"iteration_{it}"
+        try:
+            rest, band = held_lengths(ctx, params, names, REST_DEG["pip"], REST_DEG["dip"], it_dir / "rest",
+                                      hold_s, seat)
+            along, bands = [], [band]
+            for a_pip, a_dip in path:
+                held, b = held_lengths(ctx, params, names, a_pip, a_dip, it_dir / f"pip_{a_pip:g}_dip_{a_dip:g}",
+                                       hold_s, seat)
+                along.append(held)
+                bands.append(b)
+        except RuntimeError as exc:
+            print(f"estimate-ligaments: iteration {it}: {exc}")
+            code = 1
             break
-        if code != 0:
-            # the samples before a divergence still cover the range reached: use them
-            print(f"warning: iteration {it}: flexion {info.get('status')} at t = {info.get('t_reached_s', 0):.3g} s "
-                  f"({info.get('error', '')}); using its {len(data['t_s'])} samples")
-            code = 0
-        if it == 0:
-            # its first sample is the assembled extended pose: the range's other end, which
-            # the later runs (from start_pose) do not pass
-            extended = {n: float(data[f"{n}_length_mm"][0]) for n, _, _ in names}
-        est, warn = estimate_from_run(data, names, extended)
+        data = {f"{n}_length_mm": np.array([h[n] for h in along]) for n, _, _ in names}
+        est, warn = estimate_from_run(data, names, rest=rest)
+        band = {n: max(b[n] for b in bands) for n, _, _ in names}
+        worst_band = max(band, key=band.get)
+        print(f"iteration {it}: {len(path) + 1} held settles; largest length band over their last {BAND_S:g} s "
+              f"{band[worst_band] * 1e3:.3f} um ({worst_band})")
         for n, (lr, lm, e, l0) in est.items():
             history.append({"iteration": it, "ligament": n, "l_rest_mm": lr, "l_max_mm": lm,
                             "eps_star": e if e is not None else float("nan"),
-                            "l0_mm": l0 if l0 is not None else float("nan")})
+                            "l0_mm": l0 if l0 is not None else float("nan"), "held_band_mm": band[n]})
         if prev is not None:
             changes = {n: max(abs(e - prev[n][2]) / max(abs(prev[n][2]), 1e-12), abs(l0 - prev[n][3]) / prev[n][3])
                        for n, (_, _, e, l0) in est.items() if e is not None and prev[n][2] is not None}
@@ -208,12 +252,11 @@ def protocol(ctx: Context) -> int:
                 converged = True
         prev = est
         params = apply_estimates(ctx.params, names, est, linear=False)
-        params["pose"] = dict(start)
         if converged:
             break
     out = ctx.out
     write_rows(out / "estimation.csv", history,
-               ["iteration", "ligament", "l_rest_mm", "l_max_mm", "eps_star", "l0_mm"])
+               ["iteration", "ligament", "l_rest_mm", "l_max_mm", "eps_star", "l0_mm", "held_band_mm"])
     if prev is None:
         return code or 1
     overlay = {"ligaments": {}, "orl": {}}
