@@ -338,7 +338,8 @@ def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
         sl = scale(jk[jn], jc[jn])
         sr = scale(jkr[jn], jcr[jn])
         if jtype[jn] == 3:
-            # hold: the twist about n only
+            # hold: the twist about n only (n turns with the parent: the kr tw [n]x term is left
+            # out, as the weld's approximate block leaves out its own; exact at the held angle)
             _add_rot(J, col, i, j, n, sr)
             continue
         if jtype[jn] == 1:

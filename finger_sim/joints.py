@@ -9,7 +9,8 @@ Every body stays a 6-DOF body; a joint adds restoring loads (N, N mm) that hold 
   hold: only the twist of R2 (R1 Rrel)^T about the axis n (swing-twist split of its
      quaternion, 2 atan2(q_vec . n, q_w)) -> tau2 = -kr twist n - cr (n . (w2 - w1)) n;
      the anchor and the other two rotations are free (a joint held at an angle that
-     still seats itself: the finger's bones on their ligaments and cartilage)
+     still seats itself: the finger's bones on their ligaments and cartilage); its reported
+     angle (out_pos) is that twist error, not the held angle
 With the implicit integrator the stiffness only limits the error, not the step:
 k = 1e6 N/mm holds 1e-3 mm up to 1000 N. Damping defaults to critical for the
 lighter body (compile.py). The drive reaction along a prismatic axis is reported as

@@ -226,7 +226,7 @@ def test_hold_joint_is_a_torsion_spring_about_its_axis_and_leaves_the_rest_free(
     swings about z with period 2 pi sqrt(I / kr), drifts at its initial velocity (no
     translation constraint), and keeps its spin about x (isotropic inertia, and no torque
     off the axis)."""
-    kr, a0, dt = 1e-4, 2.0, 2e-5        # N mm/rad: a period of ~8 ms for the 0.064 g cube
+    kr, a0, dt = 1e-4, 2.0, 2e-5        # N mm/rad: a period of ~0.26 s for the 0.064 g cube
     scene = {
         "integrator": {"dt": dt, "dt_max": dt, "theta": 0.5, "newton_tol": 1e-12, "max_newton": 20,
                        "jacobian": kind},
@@ -260,3 +260,32 @@ def test_hold_joint_is_a_torsion_spring_about_its_axis_and_leaves_the_rest_free(
     sim.advance_to(0.3 * T_ref)
     assert sim.w[1][0] == pytest.approx(math.radians(30.0), rel=1e-9)      # the swing is free
     assert abs(sim.ev.tau[1][0]) < 1e-12
+
+
+def test_hold_jacobian_matches_finite_differences_between_two_turned_bodies():
+    """The hold's analytic block (kr and cr about n, on both bodies) is dr/du: checked against
+    finite differences of the step residual for two free, arbitrarily turned bodies at the
+    held angle, with kr dt^2 far above the inertia so the hold dominates the Jacobian."""
+    from finger_sim.integrator import Integrator
+    scene = {
+        "integrator": {"dt": 1e-3, "theta": 1.0, "jacobian": "analytic"},
+        "bodies": {
+            "a": {"mesh": {"primitive": "box", "extents": [4, 3, 2]}, "density": 1.0, "position": [0, 0, 0],
+                  "orientation": [20.0, -35.0, 50.0]},
+            "b": {"mesh": {"primitive": "box", "extents": [3, 2, 5]}, "density": 1.0, "position": [6, 1, -2],
+                  "orientation": [-40.0, 15.0, 70.0]}},
+        "joints": {"h": {"type": "hold", "parent": "a", "child": "b", "axis": [0.3, -0.5, 0.8],
+                         "rotational_stiffness": 1e6, "rotational_damping": 50.0}},
+    }
+    m = model_of(scene)
+    integ = Integrator(m)
+    sim = Simulation(m)
+    state, dt = sim.state, 1e-3
+    u = integ.pack(sim.v, sim.w)
+    F_old = (sim.ev.f.copy(), sim.ev.tau.copy())
+    r0, new = integ.residual(0.0, state, dt, u, F_old, integ.ev)
+    J_fd = integ.jacobian(0.0, state, dt, u, F_old, r0)
+    J_an = integ.assembler.assemble(new, integ.ev, dt, integ.theta)
+    rot = np.r_[3:6, 9:12]                    # the rotational dofs of the two bodies
+    assert np.abs(J_fd[np.ix_(rot, rot)]).max() > 1e3 * np.abs(np.diag(J_fd)[:3]).max()   # the hold dominates
+    assert np.allclose(J_an, J_fd, rtol=1e-4, atol=1e-6 * np.abs(J_fd).max())

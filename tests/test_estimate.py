@@ -63,8 +63,10 @@ def test_lengths_held_at_rest_give_l_rest_and_the_range_gives_l_max():
     names = [("pip_pcl_central_ulnar", ("ligaments", "pip", "pcl_central", "ulnar"), "pip")]
     est, warn = estimate.estimate_from_run(data, names, rest={"pip_pcl_central_ulnar": 7.0})
     lr, lm, e, l0 = est["pip_pcl_central_ulnar"]
-    assert not warn and lr == 7.0 and lm == pytest.approx(estimate.longest(along)) and lm > 7.05
-    assert (e, l0) == pytest.approx(estimate_parameters(7.0, lm))
+    # by hand: vertex 7.05 - (7.02 - 6.9)^2 / (8 (6.9 - 2 * 7.05 + 7.02)) = 7.06;
+    # eps* = 4 * 0.06 / (35 - 7.06) = 0.0085898, l0 = 28 / (4 + eps*) = 6.985000
+    assert not warn and lr == 7.0 and lm == pytest.approx(7.06, abs=1e-12)
+    assert e == pytest.approx(0.24 / 27.94, rel=1e-12) and l0 == pytest.approx(28.0 / (4.0 + 0.24 / 27.94), rel=1e-12)
     assert (lr - l0) / l0 == pytest.approx(e / 4, rel=1e-12)
 
 

@@ -128,5 +128,8 @@ def test_holds_pose_the_finger_and_hold_only_the_flexion():
     assert np.allclose(joint_flexions(m, m.body_q0), (30.0, 15.0), atol=1e-6)
     with pytest.raises(SpecError, match=r"holds\.pip: expected \{angle: degrees\}"):
         load_finger(FINGER, sets=["holds.pip=open"])
+    for bad in ("holds.pip.angl=30", "holds.pip.angle=true"):
+        with pytest.raises(SpecError, match=r"holds\.pip: expected \{angle: degrees\}"):
+            load_finger(FINGER, sets=[bad])
     with pytest.raises(SpecError, match=r"holds\.mcp: expected pip or dip"):
         load_finger(FINGER, sets=["holds.mcp.angle=10"])

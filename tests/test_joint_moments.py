@@ -46,7 +46,9 @@ def test_path_moments_are_tension_times_length_change_per_angle(flexed):
     zero = np.zeros_like(x)
     evaluate(m, 0.2, x, q, zero, zero, ev)
     T = ev.elem_tension.copy()
-    assert np.count_nonzero(T) > 5                        # the flexed pose strains the ligaments (9)
+    # the flexed pose strains the ligaments (9 with the shipped estimates): enough that the
+    # checks below compare nonzero moments of several kinds of structure
+    assert np.count_nonzero(T) > 5
     h = 1e-5
     for j in ("pip", "dip"):
         lengths = []

@@ -444,7 +444,8 @@ def _pose(scene, finger, assembly, lm, source):
     # a welded joint is held at its weld's angle, whatever the starting pose says
     for key in ("welds", "holds"):
         for j, w in (finger.get(key) or {}).items():
-            if not isinstance(w, dict) or not isinstance(w.get("angle", 0.0), (int, float)):
+            a = w.get("angle", 0.0) if isinstance(w, dict) else None
+            if not isinstance(w, dict) or set(w) - {"angle"} or isinstance(a, bool) or not isinstance(a, (int, float)):
                 raise SpecError([f"{source}: {key}.{j}: expected {{angle: degrees}}, found {w!r}"])
             pose[j] = float(w.get("angle", 0.0))
     if not any(pose.values()):

@@ -13,8 +13,8 @@ Each iteration measures the lengths on the simulated (seated) bones, never on ri
 posed ones (the PIP PCL central seats 0.15 mm shorter than posed), in static poses: the
 finger settled for hold_s (0.3 s) with its PIP and DIP flexions held (`holds`, a joint
 that holds only the flexion, so the bones still seat on their cartilage and ligaments),
-seated by a small FDP force (seat_force, 1 N) with drag, Newton run to its position
-tolerance (residual_tol 0). Such an equilibrium does not depend on the step-size history;
+seated by a small FDP force (seat_force, 1 N) with drag 2000 1/s, Newton's residual test
+at 0.05 N / N mm (0.05 um at the contact's 1000 N/mm). Such an equilibrium does not depend on the step-size history;
 the band of every length over each settle's last 0.05 s is kept in estimation.csv. Read
 instead in a flexion (earlier versions), the lengths carried its dynamics and step sizes,
 about 1 um, which kept the small-range ligaments (PCL central) from settling better than
@@ -201,6 +201,12 @@ def protocol(ctx: Context) -> int:
     hold_s = float(opts.get("hold_s", HOLD_S))
     steps = int(opts.get("steps", 5))
     seat = float(opts.get("seat_force", 1.0))
+    for gone in ("start_pose", "residual_tol"):
+        if gone in opts:
+            print(f"warning: protocols.estimate-ligaments.{gone} is no longer used (the lengths are read "
+                  "in held settles, not in a flexion); ignored")
+    if ctx.params.get("welds"):
+        print("warning: estimate-ligaments holds both joints at each pose; the params' welds are not used")
     names = ligament_names(ctx.params)
     # the table's values (with the user's edits), not those of an earlier estimate
     table = load_params(ctx.params_path, ctx.overlays, list(ctx.sets) + ["estimates=null"])
@@ -251,7 +257,9 @@ def protocol(ctx: Context) -> int:
             if change < tol:
                 converged = True
         prev = est
-        params = apply_estimates(ctx.params, names, est, linear=False)
+        # from the params without an earlier estimate: a ligament never longer than at rest
+        # keeps the table's eps* (as iteration 0 and the written overlay do), not the file's
+        params = apply_estimates(table, names, est, linear=False)
         if converged:
             break
     out = ctx.out
