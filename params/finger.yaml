@@ -82,6 +82,10 @@ estimates: estimated_ligaments.yaml
 # 14.01 deg from PIP 30.9 / DIP 13.6); the FDP starts just taut there. DIP 13.8, not 14.0:
 # posed at 14.0 the DIP plate's seat overlaps the MP head by 0.02 mm at the start.
 pose: {pip: 30.1, dip: 13.8}
-# flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s)
-drive: {ramp: {rate: 10.0, end: 20.0, start_time: 0.1}}
+# flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s). 5 mm/s is
+# quasi-static up to PIP 90 deg: halving it moves PIP / DIP by at most 0.43-0.50 / 0.20-0.26
+# deg there (scripts/rate_check.py --to-pip 90, two initial steps); at 10 mm/s by 1.03 deg.
+# Past PIP 90, where the PIP plate is pinched, the runs differ by 1.3-1.6 deg at any rate
+# (a 1 % change of the initial step alone moves it 0.5 deg): path sensitivity, not lag.
+drive: {ramp: {rate: 5.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start

@@ -1,7 +1,7 @@
 """Quasi-static check: compare two flexion runs of the same model at different ramp rates.
 
     finger-sim run params/finger.yaml --protocol flexion --out out/full
-    finger-sim run params/finger.yaml --protocol flexion --out out/half --set drive.ramp.rate=5
+    finger-sim run params/finger.yaml --protocol flexion --out out/half --set drive.ramp.rate=2.5
     python scripts/rate_check.py out/full out/half [--to-pip 90]
 
 Prints, for PIP and DIP flexion, the median and largest difference between the runs over

@@ -15,8 +15,8 @@ PARAMS = "params/finger.yaml"
 REQUIRED = ["t_s", "excursion_mm", "excursion_pip_mm", "excursion_dip_mm", "fdp_force_N", "pip_flexion_deg",
             "pip_abduction_deg", "pip_rotation_deg", "dip_flexion_deg", "dip_abduction_deg", "dip_rotation_deg",
             "vp_pip_angle_deg", "vp_pip_gap_mm"]
-# a short pull: the drive starts at 0.05 s, 2 mm of excursion by 0.25 s
-SHORT = ["--set", "drive.ramp.start_time=0.05", "--t-end", "0.25", "-q"]
+# a short pull: the drive starts at 0.05 s, 2 mm of excursion by 0.25 s at 10 mm/s
+SHORT = ["--set", "drive.ramp.start_time=0.05", "--set", "drive.ramp.rate=10", "--t-end", "0.25", "-q"]
 
 
 @pytest.fixture(scope="module")
