@@ -97,24 +97,23 @@ def joint_forces(jtype, b1, b2, a1, a2, ax1, ax2, qrel, k, kr, c, cr, drive, dri
             qe = quat_mul(qr, quat_conj(qrel[j]))
             rv = quat_to_rotvec(qe)
             out_pos[j] = rv @ ax1[j]
-        elif jtype[j] == HOLD:
-            qt = quat_mul(q[i1], qrel[j])
-            qe = quat_mul(q[i2], quat_conj(qt))
-            if qe[0] < 0.0:
-                qe = -qe
-            tw = 2.0 * math.atan2(qe[1] * n[0] + qe[2] * n[1] + qe[3] * n[2], qe[0])
-            T2 += (-kr[j] * tw - cr[j] * (dw @ n)) * n
-            out_err_rot[j] = abs(tw)
-            out_pos[j] = tw
         else:
             # target orientation R1 Rrel; error rotation in world axes
             qt = quat_mul(q[i1], qrel[j])
             qe = quat_mul(q[i2], quat_conj(qt))
-            phi = quat_to_rotvec(qe)
-            T2 += -kr[j] * phi - cr[j] * dw
-            out_err_rot[j] = math.sqrt(phi @ phi)
-            if jtype[j] == WELD:
-                out_pos[j] = 0.0
+            if jtype[j] == HOLD:
+                if qe[0] < 0.0:
+                    qe = -qe
+                tw = 2.0 * math.atan2(qe[1] * n[0] + qe[2] * n[1] + qe[3] * n[2], qe[0])
+                T2 += (-kr[j] * tw - cr[j] * (dw @ n)) * n
+                out_err_rot[j] = abs(tw)
+                out_pos[j] = tw
+            else:
+                phi = quat_to_rotvec(qe)
+                T2 += -kr[j] * phi - cr[j] * dw
+                out_err_rot[j] = math.sqrt(phi @ phi)
+                if jtype[j] == WELD:
+                    out_pos[j] = 0.0
         # equal and opposite at p2 (no spurious moment from the tiny separation)
         f[i2] += F2
         f[i1] -= F2

@@ -447,7 +447,7 @@ def _pose(scene, finger, assembly, lm, source):
             a = w.get("angle", 0.0) if isinstance(w, dict) else None
             if not isinstance(w, dict) or set(w) - {"angle"} or isinstance(a, bool) or not isinstance(a, (int, float)):
                 raise SpecError([f"{source}: {key}.{j}: expected {{angle: degrees}}, found {w!r}"])
-            pose[j] = float(w.get("angle", 0.0))
+            pose[j] = float(a)
     if not any(pose.values()):
         return
     bodies, joints = scene["bodies"], scene["joints"]
