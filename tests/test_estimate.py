@@ -143,3 +143,44 @@ def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_p
     assert written.read_text() == (out / "estimated_ligaments.yaml").read_text()
     loaded = load_params(params)["ligaments"]["pip"]["pcl_dorsal"]["ulnar"]
     assert loaded["eps_star"] == pytest.approx(s["ligaments"]["pip_pcl_dorsal_ulnar"]["eps_star_pct"] / 100, rel=1e-5)
+
+
+def test_shipped_estimates_are_a_fixed_point_of_the_estimation_on_the_default_model(tmp_path):
+    """Estimation converges on the default model: one iteration of estimate-ligaments on the
+    default mesh, warm-started from params/estimated_ligaments.yaml, measures lengths in seven
+    held settles that give back every ligament's eps* and l0 to < 1e-3 relative (tol). The
+    shipped file is then the mechanostat's fixed point for this geometry; it fails when the
+    model (meshes, attachments, contact, the law) changed and the estimates were not rerun.
+    Measured: the near-isometric PCL centrals (l_max - l_rest 10-70 um, so 1e-3 of eps* is
+    10-70 nm) change by 0.5-9e-4, every other ligament by < 5e-5. About 45 s on one core."""
+    from finger_sim.finger.builder import load_params
+    out = tmp_path / "fixed_point"
+    code = main(["run", PARAMS, "--protocol", "estimate-ligaments", "--out", str(out),
+                 "--set", "protocols.estimate-ligaments.start=estimates",
+                 "--set", "protocols.estimate-ligaments.max_iter=0", "-q"])
+    s = json.loads((out / "summary.json").read_text())
+    assert code == 0
+    assert s["iterations"] == 1 and len(s["ligaments"]) == 22
+    assert s["largest_last_change"] < 1e-3 and s["converged"] is True
+    # independently of the protocol's own bookkeeping: its output against the shipped file
+    shipped, new = load_params(PARAMS), load_params(PARAMS, sets=[f"estimates={(out / 'estimated_ligaments.yaml').resolve()}"])
+    for name, key, _ in estimate.ligament_names(shipped):
+        a, b = estimate._entry(shipped, key), estimate._entry(new, key)
+        assert b["eps_star"] == pytest.approx(a["eps_star"], rel=1e-3), name
+        assert b["rest_length"] == pytest.approx(a["rest_length"], rel=1e-3), name
+        if "pcl_central" not in name:     # ligaments with a real range settle far tighter
+            assert b["eps_star"] == pytest.approx(a["eps_star"], rel=1e-4), name
+            assert b["rest_length"] == pytest.approx(a["rest_length"], rel=1e-4), name
+
+
+def test_warm_start_needs_estimates_and_a_known_start(coarse, tmp_path, capsys):
+    import shutil
+    params = tmp_path / "finger.yaml"
+    shutil.copy(PARAMS, params)                 # no estimates file beside it
+    base = ["run", str(params), "--protocol", "estimate-ligaments", "--out", str(tmp_path / "o"),
+            "--set", f"meshes={coarse}", "--set", "estimates=null", "-q"]
+    assert main(base + ["--set", "protocols.estimate-ligaments.start=estimates"]) != 0
+    err = capsys.readouterr().err
+    assert "protocols.estimate-ligaments.start" in err and "estimates:" in err and str(params) in err
+    assert main(base + ["--set", "protocols.estimate-ligaments.start=warm"]) != 0
+    assert "expected 'table' or 'estimates', found 'warm'" in capsys.readouterr().err

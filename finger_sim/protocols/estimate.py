@@ -32,7 +32,10 @@ ligament, and DIR/estimation.csv with every iteration. With
 the params' `estimates:` key names (params/estimated_ligaments.yaml for the default
 model), which every later run of that model then loads; write=PATH writes it elsewhere.
 Settings (protocols.estimate-ligaments): tol (1e-3), max_iter (8), hold_s (0.3), steps (5),
-range ({pip, dip} deg), seat_force (N, 1.0), write.
+range ({pip, dip} deg), seat_force (N, 1.0), write, start (table | estimates).
+start=estimates warm-starts from the values the params already load (their `estimates:`
+file) and compares iteration 0 with them: one iteration then checks that a shipped file is
+still a fixed point of the estimation (after an edit of the geometry, say).
 """
 from __future__ import annotations
 
@@ -44,6 +47,7 @@ import yaml
 
 from ..forces.ligament import estimate_parameters
 from ..finger.builder import load_params
+from ..spec import SpecError
 from .common import Context, print_table, simulate, write_rows, write_summary
 from .experiments import force_params
 
@@ -207,6 +211,10 @@ def protocol(ctx: Context) -> int:
                   "in held settles, not in a flexion); ignored")
     if ctx.params.get("welds"):
         print("warning: estimate-ligaments holds both joints at each pose; the params' welds are not used")
+    start = str(opts.get("start", "table"))
+    if start not in ("table", "estimates"):
+        raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments.start: expected 'table' or "
+                         f"'estimates', found {start!r}"])
     names = ligament_names(ctx.params)
     # the table's values (with the user's edits), not those of an earlier estimate
     table = load_params(ctx.params_path, ctx.overlays, list(ctx.sets) + ["estimates=null"])
@@ -214,11 +222,20 @@ def protocol(ctx: Context) -> int:
     end = opts.get("range") or RANGE_DEG
     end = (float(end.get("pip", RANGE_DEG["pip"])), float(end.get("dip", RANGE_DEG["dip"])))
     if steps < 2 or min(end) <= 0:
-        raise ValueError(f"estimate-ligaments: expected steps >= 2 and a positive range, found {steps}, {end}")
+        raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments: expected steps >= 2 and a positive "
+                         f"range, found steps {steps}, range {end}"])
     path = [(k / steps * end[0], k / steps * end[1]) for k in range(steps + 1)]
-    # iteration 0: the params without an earlier estimate (see the module docstring)
-    params = copy.deepcopy(table)
-    history, prev, code, warn, last = [], None, 0, [], "one iteration"
+    history, prev, code, warn, last, change = [], None, 0, [], "one iteration", None
+    if start == "estimates":
+        if not ctx.params.get("estimates"):
+            raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments.start: 'estimates' needs "
+                             "estimates to start from, but the params' `estimates:` key is empty"])
+        params = copy.deepcopy(ctx.params)
+        prev = {n: (None, None, float(_entry(params, key)["eps_star"]), float(_entry(params, key)["rest_length"]))
+                for n, key, _ in names}
+    else:
+        # iteration 0: the params without an earlier estimate (see the module docstring)
+        params = copy.deepcopy(table)
     converged = False
     for it in range(max_iter + 1):
         it_dir = ctx.out / f"iteration_{it}"
@@ -265,7 +282,7 @@ def protocol(ctx: Context) -> int:
     out = ctx.out
     write_rows(out / "estimation.csv", history,
                ["iteration", "ligament", "l_rest_mm", "l_max_mm", "eps_star", "l0_mm", "held_band_mm"])
-    if prev is None:
+    if not history:
         return code or 1
     overlay = {"ligaments": {}, "orl": {}}
     rows = []
@@ -276,7 +293,9 @@ def protocol(ctx: Context) -> int:
         d = overlay
         for k in key[:-1]:
             d = d.setdefault(k, {})
-        d[key[-1]] = {"eps_star": round(e, 6), "rest_length": round(l0, 6)}
+        # 7 significant digits: eps* of the PIP PCL central is 0.0015, where 6 decimals alone
+        # are 3e-4 relative, a third of the convergence tolerance
+        d[key[-1]] = {"eps_star": float(f"{e:.7g}"), "rest_length": float(f"{l0:.7g}")}
         its = sum(1 for h in history if h["ligament"] == name)
         rows.append({"ligament": name, "l_rest_mm": lr, "l_max_mm": lm, "eps_star_pct": 100 * e,
                      "reference_pct": 100 * ref[name], "l0_mm": l0, "iterations": its})
@@ -294,6 +313,6 @@ def protocol(ctx: Context) -> int:
     for w_ in warn:
         print("warning:", w_)
     write_summary(out, {"converged": converged, "iterations": len({h["iteration"] for h in history}),
-                        "tolerance": tol, "ligaments": {r["ligament"]: {k: r[k] for k in r if k != "ligament"}
+                        "tolerance": tol, "largest_last_change": change, "ligaments": {r["ligament"]: {k: r[k] for k in r if k != "ligament"}
                                                         for r in rows}, "warnings": warn})
     return code if converged else (code or 0)
