@@ -282,6 +282,7 @@ def test_palmar_plate_contact_loss_and_forces(run_dir, tmp_path):
     assert s["contact_lost_pip_deg"] == pytest.approx(first_off, abs=1e-9)
     assert s["last_contact_pip_deg"] <= 20.0 < s["contact_lost_pip_deg"]
     assert s["contact_regained_later"] is False
+    assert s["in_contact_at_start"] is True and s["first_contact_pip_deg"] == pytest.approx(pip[0], abs=1e-12)
     assert s["acl_replacement_force_total_N"] == pytest.approx(0.2)
     assert s["vp_pip_angle_slope_deg_per_deg"] == pytest.approx(0.9, rel=1e-9)
     assert s["vp_pip_angle_at_pip_60_deg"] == pytest.approx(54.0, abs=1e-6)

@@ -642,6 +642,9 @@ def palmar_plate_protocol(ctx: Context) -> int:
     pip = d["pip_flexion_deg"]
     lost, last, k = contact_lost(pip, d["vp_pip_force_N"], d["vp_pip_gap_mm"], float(opts.get("gap_tol_mm", 0.0)))
     regained = bool(k >= 0 and np.any(d["vp_pip_force_N"][k:] > 1e-9))
+    # no loss is also reported when the plate never rode on the head at all: say which
+    touching = np.nonzero(d["vp_pip_force_N"] > 1e-9)[0]
+    first = float(pip[touching[0]]) if len(touching) else None
     pf, pf_src = _plate_force(folder, ctx)
     tendon = _tendon_on_plate(ctx, d)
     idx = monotone_part(pip)
@@ -664,6 +667,8 @@ def palmar_plate_protocol(ctx: Context) -> int:
     s = {"from": str(folder), "pip_range_deg": [float(x[0]), float(x[-1])],
          "contact_lost_pip_deg": _f(lost), "last_contact_pip_deg": _f(last),
          "contact_lost_t_s": _f(d["t_s"][k]) if k >= 0 else None, "contact_regained_later": regained,
+         "in_contact_at_start": bool(d["vp_pip_force_N"][0] > 1e-9), "first_contact_pip_deg": _f(first),
+         "first_contact_t_s": _f(d["t_s"][touching[0]]) if len(touching) else None,
          "contact_rule": "first sample with vp_pip_force_N = 0 and vp_pip_gap_mm > gap_tol after contact",
          "plate_force_per_side_N": pf, "acl_replacement_force_total_N": 2 * pf, "plate_force_source": pf_src,
          "check_rein_total_force_max_N": _f(np.max(cr)),
@@ -695,7 +700,9 @@ def palmar_plate_protocol(ctx: Context) -> int:
     line_plot(out / "palmar_plate_forces.png", [x] * len(fs), [t[f[0]] for f in fs], [f[1] for f in fs],
               "PIP flexion (deg)", "force (N)", "Forces acting on VP_PIP")
     write_summary(out, s)
-    print(f"palmar-plate: contact lost at PIP {_fmt(s['contact_lost_pip_deg'], '.1f')} deg (last contact "
+    print(f"palmar-plate: first contact with the PP head at PIP {_fmt(s['first_contact_pip_deg'], '.1f')} deg"
+          f"{' (the start)' if s['in_contact_at_start'] else ''}; contact lost at PIP "
+          f"{_fmt(s['contact_lost_pip_deg'], '.1f')} deg (last contact "
           f"{_fmt(s['last_contact_pip_deg'], '.1f')} deg{', regained later' if regained else ''}); VP angle at PIP 30 "
           f"{_fmt(s['vp_pip_angle_at_pip_30_deg'], '.1f')} deg, gap {_fmt(s['vp_pip_gap_at_pip_30_mm'], '.3f')} mm; "
           f"check reins max {_fmt(s['check_rein_total_force_max_N'])} N; FDP max {_fmt(s['fdp_tension_max_N'])} N; "
