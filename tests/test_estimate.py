@@ -21,38 +21,18 @@ def test_mechanostat_formula_gives_quarter_and_five_quarter_strain():
     assert (l_max - l0) / l0 == pytest.approx(5 * eps / 4)
 
 
-def test_estimate_reads_lengths_at_the_resting_angles():
-    pip = np.linspace(0, 90, 91)
-    dip = np.linspace(0, 60, 91)
-    data = {"pip_flexion_deg": pip, "dip_flexion_deg": dip,
-            "pip_pcl_dorsal_ulnar_length_mm": 15.0 + 0.02 * pip,     # longest at 90 deg
-            "dip_pcl_dorsal_ulnar_length_mm": 10.0 + 0.01 * dip,
-            "pip_check_rein_ulnar_length_mm": 8.0 - 0.001 * (pip - 30.0) ** 2}   # longest at rest
+def test_a_ligament_never_longer_than_at_rest_keeps_its_eps_star():
+    """Lengths along the range all below the rest length (a check rein longest at rest): no
+    estimate, a warning naming it; a ligament that lengthens gets the formula's values."""
     names = [("pip_pcl_dorsal_ulnar", ("ligaments", "pip", "pcl_dorsal", "ulnar"), "pip"),
-             ("dip_pcl_dorsal_ulnar", ("ligaments", "dip", "pcl_dorsal", "ulnar"), "dip"),
              ("pip_check_rein_ulnar", ("ligaments", "pip", "check_rein", "ulnar"), "pip")]
-    est, warn = estimate.estimate_from_run(data, names)
-    lr, lm, e, l0 = est["pip_pcl_dorsal_ulnar"]
-    assert lr == pytest.approx(15.6) and lm == pytest.approx(16.8)     # PIP 30 deg, 90 deg
-    assert (e, l0) == pytest.approx(estimate_parameters(15.6, 16.8))
-    lr, lm, _, _ = est["dip_pcl_dorsal_ulnar"]
-    # DIP 15 deg falls between samples (every 2/3 deg): read between them, not at the nearest
-    assert lr == pytest.approx(10.15, abs=1e-12) and lm == pytest.approx(10.6)
-    assert est["pip_check_rein_ulnar"][2] is None and any("never longer" in w for w in warn)
-    # a run that starts flexed adds the extended pose's lengths to the range
-    est, _ = estimate.estimate_from_run(data, names, extended={n: 8.5 for n, _, _ in names})
-    assert est["pip_check_rein_ulnar"][1] == 8.5 and est["pip_pcl_dorsal_ulnar"][1] == pytest.approx(16.8)
-    assert est["pip_check_rein_ulnar"][2:] == pytest.approx(estimate_parameters(8.0, 8.5))
-
-
-def test_rest_length_is_read_where_the_flexion_passes_the_resting_angle():
-    """The spring-back and settling before the pull may swing past 30 deg: l_rest is read at
-    the last upward crossing before the largest flexion, between the two samples around it."""
-    pip = np.array([0.0, 20.0, 33.0, 27.0, 29.0, 31.0, 60.0, 90.0])
-    length = 5.0 + 0.1 * pip + 0.001 * pip ** 2
-    rows, warn = estimate.rest_lengths({"pip_flexion_deg": pip, "dip_flexion_deg": pip}, {"pip": 30.0})
-    assert not warn and rows["pip"] == (4, pytest.approx(0.5))
-    assert estimate._at(length, rows["pip"]) == pytest.approx(0.5 * (length[4] + length[5]))
+    along = {"pip_pcl_dorsal_ulnar_length_mm": np.array([15.0, 15.9, 16.8]),    # longest at the end
+             "pip_check_rein_ulnar_length_mm": np.array([7.9, 7.5, 7.1])}
+    est, warn = estimate.estimate_from_lengths(along, names, {"pip_pcl_dorsal_ulnar": 15.6,
+                                                              "pip_check_rein_ulnar": 8.0})
+    assert est["pip_pcl_dorsal_ulnar"] == pytest.approx((15.6, 16.8, *estimate_parameters(15.6, 16.8)))
+    assert est["pip_check_rein_ulnar"][2:] == (None, None)
+    assert len(warn) == 1 and "pip_check_rein_ulnar: never longer than at rest" in warn[0]
 
 
 def test_lengths_held_at_rest_give_l_rest_and_the_range_gives_l_max():
@@ -61,7 +41,7 @@ def test_lengths_held_at_rest_give_l_rest_and_the_range_gives_l_max():
     along = np.array([6.9, 7.05, 7.02, 6.8])            # interior peak between poses 1 and 2
     data = {"pip_pcl_central_ulnar_length_mm": along}
     names = [("pip_pcl_central_ulnar", ("ligaments", "pip", "pcl_central", "ulnar"), "pip")]
-    est, warn = estimate.estimate_from_run(data, names, rest={"pip_pcl_central_ulnar": 7.0})
+    est, warn = estimate.estimate_from_lengths(data, names, {"pip_pcl_central_ulnar": 7.0})
     lr, lm, e, l0 = est["pip_pcl_central_ulnar"]
     # by hand: vertex 7.05 - (7.02 - 6.9)^2 / (8 (6.9 - 2 * 7.05 + 7.02)) = 7.06;
     # eps* = 4 * 0.06 / (35 - 7.06) = 0.0085898, l0 = 28 / (4 + eps*) = 6.985000

@@ -133,3 +133,7 @@ def test_holds_pose_the_finger_and_hold_only_the_flexion():
             load_finger(FINGER, sets=[bad])
     with pytest.raises(SpecError, match=r"holds\.mcp: expected pip or dip"):
         load_finger(FINGER, sets=["holds.mcp.angle=10"])
+    with pytest.raises(SpecError, match=r"welds\.mcp: expected pip or dip"):
+        load_finger(FINGER, sets=["welds.mcp.angle=10"])
+    with pytest.raises(SpecError, match=r"holds\.pip: expected pip or dip, not also welded"):
+        load_finger(FINGER, sets=["welds.pip.angle=30", "holds.pip.angle=30"])

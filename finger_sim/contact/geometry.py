@@ -6,6 +6,8 @@ numba kernels take (see `MESH_FIELDS` for its order and shapes).
 """
 from __future__ import annotations
 
+import types
+
 import numpy as np
 from numba import njit
 
@@ -192,8 +194,13 @@ def node_obbs(vert, face, order, start, count, left, right):
                        np.ascontiguousarray(order, np.int64), lo, hi)
 
 
+_STATIC: dict = {}     # sha1 of (vertices, faces) -> ContactMesh._static(...)
+
+
 class ContactMesh:
-    """A closed triangle mesh in its body frame with the structures contact needs."""
+    """A closed triangle mesh in its body frame with the structures contact needs. Meshes
+    of the same geometry share their arrays (never written after construction); each has
+    its own scratch."""
 
     def __init__(self, vertices, faces, name: str = "mesh"):
         vert = np.ascontiguousarray(vertices, dtype=np.float64)
@@ -201,8 +208,26 @@ class ContactMesh:
         if vert.ndim != 2 or vert.shape[1] != 3 or face.ndim != 2 or face.shape[1] != 3:
             raise ValueError(f"{name}: vertices must be (n,3) and faces (m,3)")
         self.name = name
-        self.vert = vert
-        self.face = face
+        import hashlib
+        key = hashlib.sha1(vert.tobytes() + face.tobytes()).digest()
+        static = _STATIC.get(key)
+        if static is None:
+            static = self._static(vert, face, name)
+            if len(_STATIC) >= 64:
+                _STATIC.clear()
+            _STATIC[key] = static
+        self.__dict__.update(static)
+        # working memory is per instance: two models built from one mesh must not share it
+        self.scratch = new_scratch(len(self.vert), len(self.face), len(self.node_c))
+
+    @staticmethod
+    def _static(vert, face, name):
+        """The read-only arrays of a mesh (normals, tree, adjacency), shared by every
+        ContactMesh of the same geometry: a recompile of the same model (each held settle of
+        estimate-ligaments, each variant of a protocol) then skips the tree builds."""
+        # copies: the caller's arrays (a trimesh's own) stay theirs
+        self = types.SimpleNamespace(vert=vert.copy(), face=face.copy())
+        vert, face = self.vert, self.face
         e1 = vert[face[:, 1]] - vert[face[:, 0]]
         e2 = vert[face[:, 2]] - vert[face[:, 0]]
         n = np.cross(e1, e2)
@@ -228,7 +253,8 @@ class ContactMesh:
         self.vv_adr, self.vv_idx = _csr(rows, cols, nv)
         tid = np.arange(len(face), dtype=np.int64)
         self.vt_adr, self.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
-        self.scratch = new_scratch(nv, len(face), len(self.node_c))
+        # not flagged read-only: numba would type (and compile) every kernel anew for it
+        return vars(self)
 
     @classmethod
     def from_trimesh(cls, mesh, name: str = "mesh") -> "ContactMesh":

@@ -104,20 +104,17 @@ def build_scene(finger: dict, source: str, base_dir: Path) -> dict:
                                     "anchor": anchor, "axis": h["axis"], **(finger.get("hinge") or {})}
     joints["fdp_slide"] = {"type": "prismatic", "parent": "pp", "child": "fdp_slider",
                            "anchor": bodies["fdp_slider"]["position"], "axis": [-1.0, 0.0, 0.0]}
-    for name, jt in (finger.get("welds") or {}).items():
-        if name not in JOINT_BONES:
-            raise SpecError([f"{source}: welds.{name}: unknown joint; expected pip or dip"])
-        prox, dist, _ = JOINT_BONES[name]
-        # the bones are posed at the weld's angle (see _pose), so the weld holds the initial pose
-        joints[f"{name}_weld"] = {"type": "weld", "parent": prox, "child": dist,
-                                  "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
-    for name, jt in (finger.get("holds") or {}).items():
-        if name not in JOINT_BONES or name in (finger.get("welds") or {}):
-            raise SpecError([f"{source}: holds.{name}: expected pip or dip, not also welded"])
-        prox, dist, _ = JOINT_BONES[name]
-        # posed at the hold's angle (see _pose); only the flexion is held, the bones still seat
-        joints[f"{name}_hold"] = {"type": "hold", "parent": prox, "child": dist,
-                                  "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
+    welds = finger.get("welds") or {}
+    for key, jtype in (("welds", "weld"), ("holds", "hold")):
+        for name in finger.get(key) or {}:
+            if name not in JOINT_BONES or (jtype == "hold" and name in welds):
+                raise SpecError([f"{source}: {key}.{name}: expected pip or dip"
+                                 + (", not also welded" if jtype == "hold" else "")])
+            prox, dist, _ = JOINT_BONES[name]
+            # the bones are posed at its angle (see _pose): a weld holds that pose rigidly, a
+            # hold only the flexion (the bones still seat)
+            joints[f"{name}_{jtype}"] = {"type": jtype, "parent": prox, "child": dist,
+                                         "anchor": bodies[dist]["position"], "axis": [0.0, 0.0, -1.0]}
     scene["joints"] = joints
     c = dict(finger.get("contact", {}))
     pairs = [("mp", "pp", "pip"), ("dp", "mp", "dip"), ("vp_pip", "pp", "vp_pip"), ("vp_dip", "mp", "vp_dip")]

@@ -82,32 +82,6 @@ def _entry(params, key):
     return d
 
 
-def rest_lengths(data, joint_deg=REST_DEG):
-    """Per joint, where the run passes its resting angle: (row k, weight w) such that a
-    quantity there is (1 - w) q[k] + w q[k+1], linear between the samples around the last
-    upward crossing before the joint's largest flexion (a nearest sample is up to half an
-    output interval, ~1 deg, off: that noise alone kept the iteration from settling)."""
-    rows, warn = {}, []
-    for j, a in joint_deg.items():
-        ang = np.asarray(data[f"{j}_flexion_deg"], dtype=float)
-        top = int(np.argmax(ang))
-        up = np.nonzero((ang[:top] < a) & (ang[1:top + 1] >= a))[0]
-        if len(up):
-            k = int(up[-1])
-            rows[j] = (k, float((a - ang[k]) / (ang[k + 1] - ang[k])))
-            continue
-        k = int(np.argmin(np.abs(ang - a)))
-        if abs(ang[k] - a) > 2.0:
-            warn.append(f"{j.upper()} never reached its resting angle {a:g} deg (closest {ang[k]:.1f} deg)")
-        rows[j] = (k, 0.0)
-    return rows, warn
-
-
-def _at(q, row):
-    k, w = row
-    return float(q[k]) if w == 0.0 else float((1.0 - w) * q[k] + w * q[k + 1])
-
-
 def longest(q):
     """Largest value of a sampled length: at an interior peak, the vertex of the parabola
     through the three samples around it (the samples straddle the true peak)."""
@@ -121,18 +95,14 @@ def longest(q):
     return float(q[k])
 
 
-def estimate_from_run(data, names, extended=None, rest=None):
-    """{name: (l_rest, l_max, eps*, l0)}, warnings. `extended` ({name: mm}) adds lengths
-    outside the run (full extension) to the range; `rest` ({name: mm}) gives l_rest, else it
-    is read where the run passes the resting angles."""
-    rows, warn = rest_lengths(data) if rest is None else ({}, [])
-    est = {}
-    for name, _, j in names:
-        L = data[f"{name}_length_mm"]
-        l_rest = _at(L, rows[j]) if rest is None else float(rest[name])
-        l_max = longest(L)
-        if extended is not None:
-            l_max = max(l_max, float(extended[name]))
+def estimate_from_lengths(along, names, rest):
+    """{name: (l_rest, l_max, eps*, l0)}, warnings: l_rest = rest[name] (mm, the settle held
+    at the resting angles), l_max the longest of along[f"{name}_length_mm"] (the settles
+    along the range). A ligament never longer than at rest keeps its eps* (None here)."""
+    warn, est = [], {}
+    for name, _, _ in names:
+        l_rest = float(rest[name])
+        l_max = longest(along[f"{name}_length_mm"])
         if l_max <= l_rest * (1 + 1e-9):
             warn.append(f"{name}: never longer than at rest (l_max {l_max:.4f} <= l_rest {l_rest:.4f} mm); "
                         "kept its eps*")
@@ -253,7 +223,7 @@ def protocol(ctx: Context) -> int:
             code = 1
             break
         data = {f"{n}_length_mm": np.array([h[n] for h in along]) for n, _, _ in names}
-        est, warn = estimate_from_run(data, names, rest=rest)
+        est, warn = estimate_from_lengths(data, names, rest)
         band = {n: max(b[n] for b in bands) for n, _, _ in names}
         worst_band = max(band, key=band.get)
         print(f"iteration {it}: {len(path) + 1} held settles; largest length band over their last {BAND_S:g} s "
