@@ -37,10 +37,12 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # force evaluations and 220-250 stiffness refreshes instead of 36k evaluations; curves within
 # 0.3 deg and 0.4 N of residual_tol 1's (7.9k evaluations) and of the old settings
 # (benchmarks/flexion.py). The counts vary by ~10 % with the initial dt (a chaotic path
-# across facet kinks): compare settings over several.
+# across facet kinks): compare settings over several. retry_shrink 2 (a failed step retried at
+# dt / 2, not / 4): 6.1-6.8k evaluations over three initial dt instead of 7.1-7.3k, same curves
+# (PIP / DIP max 97.1 / 70.3 deg, FDP 120.8 N).
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
-             residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail}
+             residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver
