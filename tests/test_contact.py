@@ -242,3 +242,39 @@ def test_edge_key_table_finds_what_a_binary_search_finds():
             i = int(np.searchsorted(keys, key))
             expect = i if i < len(keys) and keys[i] == key else -1
             assert _key_first(table, keys, int(key)) == expect
+
+
+def test_radix_sorted_keys_match_numpy_sort():
+    """The contact kernel's key sort (volume._sorted_keys) returns np.sort's result: random,
+    nearly sorted and repeated keys, short and long, up to keys of 2^40."""
+    from finger_sim.contact.volume import _sorted_keys
+    rng = np.random.default_rng(7)
+    for n, top in ((10, 100), (63, 5000), (64, 5000), (3000, 320000), (5000, 2 ** 40)):
+        keys = rng.integers(0, top, n).astype(np.int64)
+        assert np.array_equal(_sorted_keys(keys), np.sort(keys))
+        near = np.sort(keys)
+        near[::37] = rng.integers(0, top, len(near[::37]))
+        assert np.array_equal(_sorted_keys(near), np.sort(near))
+        assert np.array_equal(_sorted_keys(np.repeat(keys[:n // 3 + 1], 3)), np.sort(np.repeat(keys[:n // 3 + 1], 3)))
+
+
+@pytest.mark.xfail(strict=True, reason="known limitation: a crossing triangle pair joins every inside vertex of "
+                   "its two triangles, so one triangle spanning two separate overlaps merges them; here the merged "
+                   "piece's opposite normals cancel and it is dropped (0 pieces). Meshes whose triangles are small "
+                   "against the gap between contacts (the finger's, ~0.3 mm) are not affected")
+def test_an_edge_that_leaves_and_reenters_splits_its_ends_into_two_pieces():
+    """A bar (12 triangles, edges 20 mm long) with its ends 3 mm deep in two separate cubes of
+    one mesh: each long edge leaves the first cube and re-enters the second, so its two inside
+    ends belong to different pieces. Two pieces of exactly 1 x 1 x 3 mm^3, centroids at
+    x = +-8.5 mm (the polyhedral overlap, computed by hand)."""
+    bar = trimesh.creation.box(extents=[20.0, 1.0, 1.0])
+    cubes = trimesh.util.concatenate([trimesh.creation.box(extents=[4.0, 4.0, 4.0]).apply_translation([s * 9.0, 0, 0])
+                                      for s in (-1, 1)])
+    pose = np.eye(4)
+    pose[1:3, 3] = [0.13, 0.29]      # off the cubes' face diagonals (a bar edge on one is degenerate)
+    pieces = penetration_pieces(bar, pose, cubes, np.eye(4))
+    assert len(pieces) == 2
+    xs = sorted(p.centroid[0] for p in pieces)
+    assert xs == pytest.approx([-8.5, 8.5], abs=1e-9)
+    for p in pieces:
+        assert p.volume == pytest.approx(3.0, rel=1e-9)

@@ -308,6 +308,37 @@ def _rest(state, seeds, nseed, inside):
 
 
 @njit(cache=True)
+def _sorted_keys(keys):
+    """keys (non-negative int64) sorted ascending by an LSD radix sort, 11 bits a pass.
+    Equal keys are equal values, so the result is np.sort's; on the few thousand nearly
+    sorted keys of a large patch np.sort's quicksort took ~100 us, this ~10."""
+    n = keys.shape[0]
+    if n < 64:
+        return np.sort(keys)
+    kmax = 0
+    for i in range(n):
+        if keys[i] > kmax:
+            kmax = keys[i]
+    a = keys.copy()
+    b = np.empty(n, np.int64)
+    count = np.empty(2049, np.int64)
+    shift = 0
+    while (kmax >> shift) > 0:
+        count[:] = 0
+        for i in range(n):
+            count[((a[i] >> shift) & 2047) + 1] += 1
+        for d in range(2048):
+            count[d + 1] += count[d]
+        for i in range(n):
+            d = (a[i] >> shift) & 2047
+            b[count[d]] = a[i]
+            count[d] += 1
+        a, b = b, a
+        shift += 11
+    return a
+
+
+@njit(cache=True)
 def _key_table(sorted_keys):
     """Open-addressing hash of the distinct sorted edge keys -> index of each one's first
     occurrence (-1 empty). The joins and the edge parts look up thousands of edges per call;
@@ -1144,8 +1175,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         stateB[:] = 0
         return 0, STATUS_DEEP
     # inside vertices in index order: items are numbered as a scan of all vertices would
-    insA = np.sort(insA[:diag[4]])
-    insB = np.sort(insB[:diag[5]])
+    insA = _sorted_keys(insA[:diag[4]])
+    insB = _sorted_keys(insB[:diag[5]])
     ninA = insA.shape[0]
     ninB = insB.shape[0]
     # --- 3. pieces. Items: crossing triangle pairs, then inside vertices of A, then of B.
@@ -1180,18 +1211,31 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                     _union(parent, cr_pair[order[a]], cr_pair[order[b]])
         i = j
     # inside neighbours join, unless their edge crosses the other surface (it leaves and
-    # re-enters: the two ends belong to separate pieces, e.g. across an intercondylar ridge)
+    # re-enters: the two ends belong to separate pieces, e.g. across an intercondylar ridge).
+    # Such an edge has both ends inside; when no crossed edge has, no lookup is needed
+    # (thousands of inside edges against a handful of crossed ones)
+    reA = False
+    reB = False
+    for k in range(ncr):
+        key = crossed[k]
+        if key >= 0:
+            if stateA[(key // nvA) % nvA] == 1 and stateA[key % nvA] == 1:
+                reA = True
+        else:
+            kk = -key - 1
+            if stateB[kk // nvB] == 1 and stateB[kk % nvB] == 1:
+                reB = True
     for kv in range(ninA):
         v = insA[kv]
         for k in range(vvaA[v], vvaA[v + 1]):
             wv = vviA[k]
-            if stateA[wv] == 1 and wv > v and _key_first(table, crossed, (0 * nvA + v) * nvA + wv) < 0:
+            if stateA[wv] == 1 and wv > v and (not reA or _key_first(table, crossed, (0 * nvA + v) * nvA + wv) < 0):
                 _union(parent, idxA[v], idxA[wv])
     for kv in range(ninB):
         v = insB[kv]
         for k in range(vvaB[v], vvaB[v + 1]):
             wv = vviB[k]
-            if stateB[wv] == 1 and wv > v and _key_first(table, crossed, -((v * nvB + wv) + 1)) < 0:
+            if stateB[wv] == 1 and wv > v and (not reB or _key_first(table, crossed, -((v * nvB + wv) + 1)) < 0):
                 _union(parent, idxB[v], idxB[wv])
     for k in range(npair):
         for e in range(3):
@@ -1267,7 +1311,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
             lastA[ekey[k] % nfmax] = -1
         else:
             lastB[ekey[k] % nfmax] = -1
-    ekey = np.sort(ekey[:ne])
+    ekey = _sorted_keys(ekey[:ne])
     loc_tri = np.empty(ne, np.int64)
     loc_mesh = np.empty(ne, np.int8)
     piece = np.empty(ne, np.int64)
