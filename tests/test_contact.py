@@ -261,7 +261,9 @@ def test_radix_sorted_keys_match_numpy_sort():
 @pytest.mark.xfail(strict=True, reason="known limitation: a crossing triangle pair joins every inside vertex of "
                    "its two triangles, so one triangle spanning two separate overlaps merges them; here the merged "
                    "piece's opposite normals cancel and it is dropped (0 pieces). Meshes whose triangles are small "
-                   "against the gap between contacts (the finger's, ~0.3 mm) are not affected")
+                   "against the gap between contacts (the finger's, ~0.3 mm) are not affected. Joining each crossing "
+                   "only to its edge's nearest inside end fixes this case but splits the finger's DIP contact into "
+                   "facet-scale satellite pieces (2 -> 4-6 pieces, same total volume), each with its own K x force")
 def test_an_edge_that_leaves_and_reenters_splits_its_ends_into_two_pieces():
     """A bar (12 triangles, edges 20 mm long) with its ends 3 mm deep in two separate cubes of
     one mesh: each long edge leaves the first cube and re-enters the second, so its two inside
