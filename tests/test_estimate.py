@@ -111,6 +111,7 @@ def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_p
     assert rest["dip_flexion_deg"][-1] == pytest.approx(15.0, abs=0.01)
     s = json.loads((out / "summary.json").read_text())
     assert s["iterations"] == 2 and len(s["ligaments"]) == 22
+    assert (out / "estimation_eps_star.png").stat().st_size > 0 and (out / "estimation_convergence.png").is_file()
     import csv
     with open(out / "estimation.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
@@ -142,6 +143,7 @@ def test_shipped_estimates_are_a_fixed_point_of_the_estimation_on_the_default_mo
     assert code == 0
     assert s["iterations"] == 1 and len(s["ligaments"]) == 22
     assert s["largest_last_change"] < 1e-3 and s["converged"] is True
+    assert (out / "estimation_eps_star.png").is_file() and (out / "estimation_convergence.png").is_file()
     # independently of the protocol's own bookkeeping: its output against the shipped file
     shipped, new = load_params(PARAMS), load_params(PARAMS, sets=[f"estimates={(out / 'estimated_ligaments.yaml').resolve()}"])
     for name, key, _ in estimate.ligament_names(shipped):

@@ -30,6 +30,7 @@ def test_force_hold_holds_the_commanded_tension_and_the_welded_angle(coarse, tmp
     assert "dip_force_N" not in held            # the welded pair's contact is dropped
     s = json.loads((tmp_path / "summary.json").read_text())
     assert set(s) == {"F1.5N_free", "F1.5N_dip30"} and s["F1.5N_free"]["settled"] is False
+    assert (tmp_path / "force_hold_pip.png").stat().st_size > 0 and (tmp_path / "force_hold_dip.png").is_file()
 
 
 def test_a_variant_that_stops_before_its_first_sample_is_reported_and_the_others_run(coarse, tmp_path):

@@ -50,6 +50,7 @@ from ..finger.builder import load_params
 from ..spec import SpecError
 from .common import Context, print_table, simulate, write_rows, write_summary
 from .experiments import force_params
+from .figures import bar_pairs, line_plot
 
 REST_DEG = {"pip": 30.0, "dip": 15.0}
 HOLD_S = 0.3
@@ -196,6 +197,7 @@ def protocol(ctx: Context) -> int:
                          f"range, found steps {steps}, range {end}"])
     path = [(k / steps * end[0], k / steps * end[1]) for k in range(steps + 1)]
     history, prev, code, warn, last, change = [], None, 0, [], "one iteration", None
+    trend = []       # (iteration, largest relative change of eps* or l0)
     if start == "estimates":
         if not ctx.params.get("estimates"):
             raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments.start: 'estimates' needs "
@@ -241,6 +243,7 @@ def protocol(ctx: Context) -> int:
             last = f"iteration {it}: largest relative change of eps* or l0: {change:.2e} ({worst}); " \
                    f"{above} of {len(changes)} ligaments at or above {tol:g}"
             print(last)
+            trend.append((it, change))
             if change < tol:
                 converged = True
         prev = est
@@ -280,6 +283,14 @@ def protocol(ctx: Context) -> int:
         loaded = bool(ctx.params.get("estimates")) and target == estimates_target(ctx, True)
         print(f"wrote {target}" + (f": {ctx.params_path} now uses these values (its `estimates:` key)" if loaded else ""))
     print_table(rows, ["ligament", "l_rest_mm", "l_max_mm", "eps_star_pct", "reference_pct", "l0_mm", "iterations"])
+    bar_pairs(out / "estimation_eps_star.png", [r["ligament"] for r in rows], [r["eps_star_pct"] for r in rows],
+              [r["reference_pct"] for r in rows], ["estimated", "reference (MODEL.md)"], "eps* (%)",
+              "Mechanostat estimate of eps* per ligament")
+    if trend:
+        its = [t for t, _ in trend]
+        line_plot(out / "estimation_convergence.png", [its, [its[0], its[-1]]], [[c for _, c in trend], [tol, tol]],
+                  ["largest relative change of eps* or l0", f"tolerance {tol:g}"], "iteration", "relative change",
+                  "estimate-ligaments convergence", styles=["o-", "k--"], logy=True)
     for w_ in warn:
         print("warning:", w_)
     write_summary(out, {"converged": converged, "iterations": len({h["iteration"] for h in history}),

@@ -61,7 +61,7 @@ def force_hold(ctx: Context) -> int:
     forces = [float(f) for f in opts.get("forces", [2.0, 13.2])]
     holds = opts.get("holds", [None, {"joint": "dip", "angle": 90.0}, {"joint": "pip", "angle": 90.0}])
     t_end = ctx.t_end or float(opts.get("t_end", 2.0))
-    rows, code, failed = [], 0, {}
+    rows, code, failed, curves = [], 0, {}, []
     for F in forces:
         for hold in holds:
             tag = f"F{F:g}N" + (f"_{hold['joint']}{hold['angle']:g}" if hold else "_free")
@@ -75,12 +75,17 @@ def force_hold(ctx: Context) -> int:
                              "pip_deg": float(data["pip_flexion_deg"][-1]),
                              "dip_deg": float(data["dip_flexion_deg"][-1]), "t_s": float(data["t_s"][-1]),
                              "settled": bool(info.get("stopped"))})
+                curves.append((tag, data["t_s"], data["pip_flexion_deg"], data["dip_flexion_deg"]))
                 print(f"{tag}: PIP {rows[-1]['pip_deg']:.1f} deg, DIP {rows[-1]['dip_deg']:.1f} deg"
                       f"{'' if rows[-1]['settled'] else ' (not settled by t_end)'}")
             else:       # stopped before its first sample: say so, run the other variants
                 failed[tag] = info.get("error", "no samples")
                 print(f"{tag}: failed: {failed[tag]}")
     write_rows(ctx.out / "force_hold.csv", rows)
+    for j, col in (("PIP", 2), ("DIP", 3)):     # each variant settling to its equilibrium
+        if curves:
+            line_plot(ctx.out / f"force_hold_{j.lower()}.png", [c[1] for c in curves], [c[col] for c in curves],
+                      [c[0] for c in curves], "t (s)", f"{j} flexion (deg)", f"Force hold: {j} settling")
     write_summary(ctx.out, {**{r["variant"]: {"pip_deg": r["pip_deg"], "dip_deg": r["dip_deg"],
                                               "settled": r["settled"]} for r in rows},
                             **{tag: {"failed": err} for tag, err in failed.items()}})

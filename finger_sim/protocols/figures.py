@@ -15,12 +15,14 @@ def _plt():
     return plt
 
 
-def line_plot(path, xs, ys, labels, xlabel, ylabel, title=None, styles=None):
+def line_plot(path, xs, ys, labels, xlabel, ylabel, title=None, styles=None, logy=False):
     """One figure, several (x, y) curves."""
     plt = _plt()
     fig, ax = plt.subplots(figsize=(5.5, 4.0), dpi=110)
     for i, (x, y, lab) in enumerate(zip(xs, ys, labels)):
         ax.plot(x, y, (styles or [None] * len(xs))[i] or "-", label=lab)
+    if logy:
+        ax.set_yscale("log")
     ax.set_xlabel(xlabel)
     ax.set_ylabel(ylabel)
     if title:
@@ -28,6 +30,28 @@ def line_plot(path, xs, ys, labels, xlabel, ylabel, title=None, styles=None):
     ax.grid(True, alpha=0.3)
     if any(labels):
         ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
+def bar_pairs(path, names, a, b, labels, xlabel, title=None):
+    """Horizontal bars of two values per name (e.g. estimated and reference), side by side."""
+    plt = _plt()
+    n = len(names)
+    fig, ax = plt.subplots(figsize=(6.0, 1.2 + 0.24 * n), dpi=110)
+    y = np.arange(n)
+    ax.barh(y - 0.2, a, height=0.4, label=labels[0])
+    ax.barh(y + 0.2, b, height=0.4, label=labels[1])
+    ax.set_yticks(y)
+    ax.set_yticklabels(names, fontsize=7)
+    ax.invert_yaxis()
+    ax.set_xlabel(xlabel)
+    if title:
+        ax.set_title(title)
+    ax.grid(True, axis="x", alpha=0.3)
+    ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
