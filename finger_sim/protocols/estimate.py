@@ -60,6 +60,7 @@ RANGE_DEG = {"pip": 95.0, "dip": 70.0}
 BAND_S = 0.05          # s: the end of each held settle over which its lengths' band is taken
 RESIDUAL_TOL = 0.05    # N, N mm: Newton's residual test in the held settles (0.05 um at 1000 N/mm)
 HELD_DRAG = 2000.0     # 1/s: at 40 (force protocols) the axial rotation of the MP rattles +-0.2 deg
+HELD_RETRY_SHRINK = 4.0  # a failed settle step is retried at dt / 4 (see held_lengths)
 
 
 def ligament_names(params: dict):
@@ -127,8 +128,10 @@ def held_lengths(ctx: Context, params: dict, names, pip: float, dip: float, out:
     # dt_min: a settle whose steps collapse stops (with its time, body and pair) instead of
     # crawling for minutes. The params' mass_scale stays: with real masses (1) the start from
     # the rigidly posed bones is violent (a PIP held at 76 deg went 1.1 mm deep).
+    # retry_shrink 4: the flexion's 2 moves these settles' ends by ~10 nm, and the PIP PCL
+    # centrals (l_max - l_rest 10 um) then hover at 1.2-2.6e-3 instead of converging (4.7e-4)
     p["integrator"] = {**(p.get("integrator") or {}), "residual_tol": float(residual_tol), "drag": HELD_DRAG,
-                       "dt_min": 1e-5}
+                       "dt_min": 1e-5, "retry_shrink": HELD_RETRY_SHRINK}
     code, data, info, _ = simulate(ctx, p, out, t_end, info={"protocol": "estimate-ligaments held"},
                                    name=f"estimate-ligaments held at PIP {pip:g} / DIP {dip:g} deg")
     t = data["t_s"]
