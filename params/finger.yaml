@@ -39,7 +39,9 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # (benchmarks/flexion.py). The counts vary by ~10 % with the initial dt (a chaotic path
 # across facet kinks): compare settings over several. retry_shrink 2 (a failed step retried at
 # dt / 2, not / 4): 6.1-6.8k evaluations over three initial dt instead of 7.1-7.3k, same curves
-# (PIP / DIP max 97.1 / 70.3 deg, FDP 120.8 N).
+# (PIP / DIP max 97.1 / 70.3 deg, FDP 120.8 N). Every protocol re-run with it (scripts/
+# all_protocols.sh): force-hold and pcl-dorsal-cut equilibria as before to 0.1 deg;
+# estimate-ligaments' settles keep 4 (HELD_RETRY_SHRINK in protocols/estimate.py).
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
              residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2}

@@ -258,7 +258,7 @@ def test_radix_sorted_keys_match_numpy_sort():
         assert np.array_equal(_sorted_keys(np.repeat(keys[:n // 3 + 1], 3)), np.sort(np.repeat(keys[:n // 3 + 1], 3)))
 
 
-@pytest.mark.xfail(strict=True, reason="known limitation: a crossing triangle pair joins every inside vertex of "
+@pytest.mark.xfail(strict=True, raises=AssertionError, reason="known limitation: a crossing triangle pair joins every inside vertex of "
                    "its two triangles, so one triangle spanning two separate overlaps merges them; here the merged "
                    "piece's opposite normals cancel and it is dropped (0 pieces). Meshes whose triangles are small "
                    "against the gap between contacts (the finger's, ~0.3 mm) are not affected. Joining each crossing "

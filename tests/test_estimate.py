@@ -3,6 +3,7 @@ overlay it writes and the model loads, and two iterations end to end on the coar
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +22,7 @@ def test_mechanostat_formula_gives_quarter_and_five_quarter_strain():
     assert (l_max - l0) / l0 == pytest.approx(5 * eps / 4)
 
 
-def test_a_ligament_never_longer_than_at_rest_keeps_its_eps_star():
+def test_a_ligament_never_longer_than_at_rest_gets_no_estimate_and_a_warning():
     """Lengths along the range all below the rest length (a check rein longest at rest): no
     estimate, a warning naming it; a ligament that lengthens gets the formula's values."""
     names = [("pip_pcl_dorsal_ulnar", ("ligaments", "pip", "pcl_dorsal", "ulnar"), "pip"),
@@ -155,14 +156,23 @@ def test_shipped_estimates_are_a_fixed_point_of_the_estimation_on_the_default_mo
             assert b["rest_length"] == pytest.approx(a["rest_length"], rel=1e-4), name
 
 
-def test_warm_start_needs_estimates_and_a_known_start(coarse, tmp_path, capsys):
+def test_warm_start_needs_estimates_and_a_known_start(tmp_path, capsys):
+    """Errors before any simulation: an empty estimates: key, an estimates file that is not
+    there (the builder then falls back to the table, which has no rest lengths), an unknown
+    start, a negative max_iter."""
     import shutil
     params = tmp_path / "finger.yaml"
     shutil.copy(PARAMS, params)                 # no estimates file beside it
     base = ["run", str(params), "--protocol", "estimate-ligaments", "--out", str(tmp_path / "o"),
-            "--set", f"meshes={coarse}", "--set", "estimates=null", "-q"]
-    assert main(base + ["--set", "protocols.estimate-ligaments.start=estimates"]) != 0
+            "--set", f"meshes={(Path(PARAMS).parent / '../meshes').resolve()}", "-q"]
+    warm = ["--set", "protocols.estimate-ligaments.start=estimates"]
+    assert main(base + warm + ["--set", "estimates=null"]) != 0
     err = capsys.readouterr().err
-    assert "protocols.estimate-ligaments.start" in err and "estimates:" in err and str(params) in err
+    assert "protocols.estimate-ligaments.start" in err and "`estimates:` key is empty" in err and str(params) in err
+    assert main(base + warm) != 0
+    err = capsys.readouterr().err
+    assert "rest_length from estimated_ligaments.yaml" in err and "missing for 22" in err
     assert main(base + ["--set", "protocols.estimate-ligaments.start=warm"]) != 0
     assert "expected 'table' or 'estimates', found 'warm'" in capsys.readouterr().err
+    assert main(base + ["--set", "protocols.estimate-ligaments.max_iter=-1"]) != 0
+    assert "max_iter: expected >= 0, found -1" in capsys.readouterr().err

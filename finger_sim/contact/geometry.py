@@ -1,11 +1,12 @@
 """Contact meshes: the per-body arrays the contact kernels read (vertices, faces,
 normals, AABB tree, adjacency), built once at compile time in the body frame.
 
-A `ContactMesh` is immutable after construction; `arrays()` returns the tuple the
+A `ContactMesh`'s arrays are never written after construction (only its scratch is); `arrays()` returns the tuple the
 numba kernels take (see `MESH_FIELDS` for its order and shapes).
 """
 from __future__ import annotations
 
+import hashlib
 import types
 
 import numpy as np
@@ -208,8 +209,7 @@ class ContactMesh:
         if vert.ndim != 2 or vert.shape[1] != 3 or face.ndim != 2 or face.shape[1] != 3:
             raise ValueError(f"{name}: vertices must be (n,3) and faces (m,3)")
         self.name = name
-        import hashlib
-        key = hashlib.sha1(vert.tobytes() + face.tobytes()).digest()
+        key = hashlib.sha1(repr((vert.shape, face.shape)).encode() + vert.tobytes() + face.tobytes()).digest()
         static = _STATIC.get(key)
         if static is None:
             static = self._static(vert, face, name)
@@ -226,35 +226,35 @@ class ContactMesh:
         ContactMesh of the same geometry: a recompile of the same model (each held settle of
         estimate-ligaments, each variant of a protocol) then skips the tree builds."""
         # copies: the caller's arrays (a trimesh's own) stay theirs
-        self = types.SimpleNamespace(vert=vert.copy(), face=face.copy())
-        vert, face = self.vert, self.face
+        m = types.SimpleNamespace(vert=vert.copy(), face=face.copy())
+        vert, face = m.vert, m.face
         e1 = vert[face[:, 1]] - vert[face[:, 0]]
         e2 = vert[face[:, 2]] - vert[face[:, 0]]
         n = np.cross(e1, e2)
         area2 = np.linalg.norm(n, axis=1)
-        self.face_n = n / np.where(area2 > 0, area2, 1.0)[:, None]
+        m.face_n = n / np.where(area2 > 0, area2, 1.0)[:, None]
         vn = np.zeros_like(vert)
         for k in range(3):
             np.add.at(vn, face[:, k], n)   # n = 2 * area * normal: area weighting
-        self.vert_n = vn / np.maximum(np.linalg.norm(vn, axis=1), 1e-300)[:, None]
-        self.volume = float(np.einsum("ij,ij->i", vert[face[:, 0]], n).sum() / 6.0)
-        if self.volume <= 0:
-            raise ValueError(f"{name}: mesh has non-positive volume {self.volume:.3g} mm^3 "
+        m.vert_n = vn / np.maximum(np.linalg.norm(vn, axis=1), 1e-300)[:, None]
+        m.volume = float(np.einsum("ij,ij->i", vert[face[:, 0]], n).sum() / 6.0)
+        if m.volume <= 0:
+            raise ValueError(f"{name}: mesh has non-positive volume {m.volume:.3g} mm^3 "
                              "(inward normals or not closed)")
-        (node_min, node_max, self.node_left, self.node_right,
-         self.node_start, self.node_count, self.tri_order) = build_bvh(vert, face)
-        self.node_c, self.node_ax, self.node_h = node_obbs(vert, face, self.tri_order,
-                                                           self.node_start, self.node_count,
-                                                           self.node_left, self.node_right)
+        (node_min, node_max, m.node_left, m.node_right,
+         m.node_start, m.node_count, m.tri_order) = build_bvh(vert, face)
+        m.node_c, m.node_ax, m.node_h = node_obbs(vert, face, m.tri_order,
+                                                           m.node_start, m.node_count,
+                                                           m.node_left, m.node_right)
         nv = len(vert)
         a, b, c = face[:, 0], face[:, 1], face[:, 2]
         rows = np.concatenate([a, b, b, c, c, a])
         cols = np.concatenate([b, a, c, b, a, c])
-        self.vv_adr, self.vv_idx = _csr(rows, cols, nv)
+        m.vv_adr, m.vv_idx = _csr(rows, cols, nv)
         tid = np.arange(len(face), dtype=np.int64)
-        self.vt_adr, self.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
+        m.vt_adr, m.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
         # not flagged read-only: numba would type (and compile) every kernel anew for it
-        return vars(self)
+        return vars(m)
 
     @classmethod
     def from_trimesh(cls, mesh, name: str = "mesh") -> "ContactMesh":

@@ -309,7 +309,8 @@ def _rest(state, seeds, nseed, inside):
 
 @njit(cache=True)
 def _sorted_keys(keys):
-    """keys (non-negative int64) sorted ascending by an LSD radix sort, 11 bits a pass.
+    """keys (non-negative int64; the kernel's are < 2^40) sorted ascending by an LSD radix
+    sort, 11 bits a pass.
     Equal keys are equal values, so the result is np.sort's; on the few thousand nearly
     sorted keys of a large patch np.sort's quicksort took ~100 us, this ~10."""
     n = keys.shape[0]
@@ -323,7 +324,7 @@ def _sorted_keys(keys):
     b = np.empty(n, np.int64)
     count = np.empty(2049, np.int64)
     shift = 0
-    while (kmax >> shift) > 0:
+    while shift < 64 and (kmax >> shift) > 0:
         count[:] = 0
         for i in range(n):
             count[((a[i] >> shift) & 2047) + 1] += 1
@@ -1211,9 +1212,10 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                     _union(parent, cr_pair[order[a]], cr_pair[order[b]])
         i = j
     # inside neighbours join, unless their edge crosses the other surface (it leaves and
-    # re-enters: the two ends belong to separate pieces, e.g. across an intercondylar ridge).
-    # Such an edge has both ends inside; when no crossed edge has, no lookup is needed
-    # (thousands of inside edges against a handful of crossed ones)
+    # re-enters). Such an edge has both ends inside; when no crossed edge has, no lookup is
+    # needed (thousands of inside edges against a handful of crossed ones). The pair loop
+    # below still joins a crossing pair to every inside vertex of its triangles, so the two
+    # ends of such an edge do end in one piece (tests/test_contact.py, the strict xfail)
     reA = False
     reB = False
     for k in range(ncr):

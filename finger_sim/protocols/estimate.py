@@ -3,8 +3,8 @@
 Assumption: every ligament's strain is eps*/4 at the joint's resting angle and 5 eps*/4
 at its longest over the range of motion. From the lengths l_rest and l_max:
     eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
-Iteration 0 runs the params as they are without an earlier estimate (rest_lengths mode
-range by default: the same assumption on rigidly posed bones); each further iteration runs
+Iteration 0 runs the params as they are without an earlier estimate (with start=estimates:
+with it, see below; rest_lengths mode range by default: the same assumption on rigidly posed bones); each further iteration runs
 the Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
 every ligament or max_iter is reached. K stays as given. MODEL.md starts from linear
 springs; here they would be unstrained in extension, and held at PIP 70 deg they crush the
@@ -34,8 +34,10 @@ model), which every later run of that model then loads; write=PATH writes it els
 Settings (protocols.estimate-ligaments): tol (1e-3), max_iter (8), hold_s (0.3), steps (5),
 range ({pip, dip} deg), seat_force (N, 1.0), write, start (table | estimates).
 start=estimates warm-starts from the values the params already load (their `estimates:`
-file) and compares iteration 0 with them: one iteration then checks that a shipped file is
-still a fixed point of the estimation (after an edit of the geometry, say).
+file) and compares iteration 0 with them: one iteration (max_iter=0) then checks that a
+shipped file is still a fixed point of the estimation (after an edit of the geometry, say);
+that check exits 1 when it is not. The held settles set their own integrator drag,
+residual_tol, dt_min and retry_shrink over the params' (see held_lengths).
 """
 from __future__ import annotations
 
@@ -176,6 +178,8 @@ def protocol(ctx: Context) -> int:
     opts = ctx.protocol_options("estimate-ligaments")
     tol = float(opts.get("tol", 1e-3))
     max_iter = int(opts.get("max_iter", 8))
+    if max_iter < 0:
+        raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments.max_iter: expected >= 0, found {max_iter}"])
     hold_s = float(opts.get("hold_s", HOLD_S))
     steps = int(opts.get("steps", 5))
     seat = float(opts.get("seat_force", 1.0))
@@ -205,6 +209,13 @@ def protocol(ctx: Context) -> int:
         if not ctx.params.get("estimates"):
             raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments.start: 'estimates' needs "
                              "estimates to start from, but the params' `estimates:` key is empty"])
+        # the builder falls back to the table when the file is missing: no rest lengths then
+        missing = [n for n, key, _ in names if "rest_length" not in _entry(ctx.params, key)]
+        if missing:
+            raise SpecError([f"{ctx.params_path}: protocols.estimate-ligaments.start: 'estimates' needs every "
+                             f"ligament's eps_star and rest_length from {ctx.params.get('estimates')} (beside the "
+                             f"params); missing for {len(missing)}: {', '.join(missing[:4])}"
+                             + (" ..." if len(missing) > 4 else "")])
         params = copy.deepcopy(ctx.params)
         prev = {n: (None, None, float(_entry(params, key)["eps_star"]), float(_entry(params, key)["rest_length"]))
                 for n, key, _ in names}
@@ -251,7 +262,7 @@ def protocol(ctx: Context) -> int:
                 converged = True
         prev = est
         # from the params without an earlier estimate: a ligament never longer than at rest
-        # keeps the table's eps* (as iteration 0 and the written overlay do), not the file's
+        # keeps the table's eps* (as the written overlay does), not the file's
         params = apply_estimates(table, names, est, linear=False)
         if converged:
             break
@@ -287,11 +298,13 @@ def protocol(ctx: Context) -> int:
         print(f"wrote {target}" + (f": {ctx.params_path} now uses these values (its `estimates:` key)" if loaded else ""))
     print_table(rows, ["ligament", "l_rest_mm", "l_max_mm", "eps_star_pct", "reference_pct", "l0_mm", "iterations"])
     bar_pairs(out / "estimation_eps_star.png", [r["ligament"] for r in rows], [r["eps_star_pct"] for r in rows],
-              [r["reference_pct"] for r in rows], ["estimated", "reference (MODEL.md)"], "eps* (%)",
+              [r["reference_pct"] for r in rows], ["estimated", "table (MODEL.md unless edited)"], "eps* (%)",
               "Mechanostat estimate of eps* per ligament")
     if trend:
         its = [t for t, _ in trend]
-        line_plot(out / "estimation_convergence.png", [its, [its[0], its[-1]]], [[c for _, c in trend], [tol, tol]],
+        # a floor keeps a zero change on the log axis; the tolerance spans a lone point too
+        line_plot(out / "estimation_convergence.png", [its, [its[0] - 0.5, its[-1] + 0.5]],
+                  [[max(c, 1e-16) for _, c in trend], [tol, tol]],
                   ["largest relative change of eps* or l0", f"tolerance {tol:g}"], "iteration", "relative change",
                   "estimate-ligaments convergence", styles=["o-", "k--"], logy=True)
     for w_ in warn:
@@ -299,4 +312,9 @@ def protocol(ctx: Context) -> int:
     write_summary(out, {"converged": converged, "iterations": len({h["iteration"] for h in history}),
                         "tolerance": tol, "largest_last_change": change, "ligaments": {r["ligament"]: {k: r[k] for k in r if k != "ligament"}
                                                         for r in rows}, "warnings": warn})
-    return code if converged else (code or 0)
+    if start == "estimates":
+        print(f"estimate-ligaments: the loaded estimates are {'' if converged else 'NOT '}a fixed point "
+              f"(largest relative change {change:.2e}, tolerance {tol:g})" if change is not None else
+              "estimate-ligaments: no iteration finished")
+        return code or (0 if converged else 1)
+    return code

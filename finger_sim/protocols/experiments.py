@@ -82,8 +82,8 @@ def force_hold(ctx: Context) -> int:
                 failed[tag] = info.get("error", "no samples")
                 print(f"{tag}: failed: {failed[tag]}")
     write_rows(ctx.out / "force_hold.csv", rows)
-    for j, col in (("PIP", 2), ("DIP", 3)):     # each variant settling to its equilibrium
-        if curves:
+    if curves:      # each variant settling to its equilibrium
+        for j, col in (("PIP", 2), ("DIP", 3)):
             line_plot(ctx.out / f"force_hold_{j.lower()}.png", [c[1] for c in curves], [c[col] for c in curves],
                       [c[0] for c in curves], "t (s)", f"{j} flexion (deg)", f"Force hold: {j} settling")
     write_summary(ctx.out, {**{r["variant"]: {"pip_deg": r["pip_deg"], "dip_deg": r["dip_deg"],
