@@ -57,7 +57,7 @@ def force_of(pip):
     return 0.5 + 0.0015 * pip ** 2            # N: 2 N at 31.62 deg, 5 N at 54.77, 10 N at 79.58
 
 
-def make_run(folder: Path, n=300, nan_row=None, drop=()):
+def make_run(folder: Path, n=300, nan_row=None, drop=(), plate_late=False):
     folder.mkdir(parents=True, exist_ok=True)
     pip = pip_angle(n)
     dip = sigmoid(pip, *SIG)
@@ -96,6 +96,9 @@ def make_run(folder: Path, n=300, nan_row=None, drop=()):
         "pip_check_rein_ulnar_force_N": 0.01 * np.maximum(-pip, 0.0),
         "pip_check_rein_radial_force_N": 0.02 * np.maximum(-pip, 0.0),
     })
+    if plate_late:      # off the head (gap 0.1 mm) until PIP 80 deg, then pinched
+        cols["vp_pip_force_N"] = np.where(pip >= 80.0, 0.5, 0.0)
+        cols["vp_pip_gap_mm"] = np.where(pip >= 80.0, -0.01, 0.1)
     if nan_row is not None:
         for c in ("pip_flexion_deg", "excursion_pip_mm", "mp_qx"):
             cols[c][nan_row] = np.nan
@@ -289,6 +292,18 @@ def test_palmar_plate_contact_loss_and_forces(run_dir, tmp_path):
     assert s["check_rein_total_force_max_N"] == pytest.approx(0.03 * 4.0, rel=1e-6)   # at PIP -4 deg
     t = list(csv.DictReader(open(out / "palmar_plate.csv")))
     assert float(t[-1]["fdp_tension_N"]) == pytest.approx(force_of(95.0), rel=1e-9)
+
+
+def test_palmar_plate_that_never_rode_on_the_head_says_so(tmp_path):
+    """No loss is reported for a plate off the head from the start; the summary says it
+    was not in contact then and gives the first contact (PIP 80 deg, the pinch)."""
+    run = make_run(tmp_path / "late", plate_late=True)
+    out = tmp_path / "pl"
+    assert an.palmar_plate_protocol(ctx_for(run, out)) == 0
+    s = summary(out)
+    pip = pip_angle(300)
+    assert s["in_contact_at_start"] is False and s["contact_lost_pip_deg"] is None
+    assert s["first_contact_pip_deg"] == pytest.approx(pip[np.argmax(pip >= 80.0)], abs=1e-12)
 
 
 def test_contact_lost_is_none_without_loss():
