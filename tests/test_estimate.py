@@ -27,8 +27,8 @@ def test_a_ligament_never_longer_than_at_rest_gets_no_estimate_and_a_warning():
     estimate, a warning naming it; a ligament that lengthens gets the formula's values."""
     names = [("pip_pcl_dorsal_ulnar", ("ligaments", "pip", "pcl_dorsal", "ulnar"), "pip"),
              ("pip_check_rein_ulnar", ("ligaments", "pip", "check_rein", "ulnar"), "pip")]
-    along = {"pip_pcl_dorsal_ulnar_length_mm": np.array([15.0, 15.9, 16.8]),    # longest at the end
-             "pip_check_rein_ulnar_length_mm": np.array([7.9, 7.5, 7.1])}
+    along = {"pip_pcl_dorsal_ulnar": np.array([15.0, 15.9, 16.8]),    # longest at the end
+             "pip_check_rein_ulnar": np.array([7.9, 7.5, 7.1])}
     est, warn = estimate.estimate_from_lengths(along, names, {"pip_pcl_dorsal_ulnar": 15.6,
                                                               "pip_check_rein_ulnar": 8.0})
     assert est["pip_pcl_dorsal_ulnar"] == pytest.approx((15.6, 16.8, *estimate_parameters(15.6, 16.8)))
@@ -40,7 +40,7 @@ def test_lengths_held_at_rest_give_l_rest_and_the_range_gives_l_max():
     """With `rest` (the held settle's lengths) l_rest is taken from it, not from a crossing;
     l_max is the range's longest (parabola vertex at an interior peak)."""
     along = np.array([6.9, 7.05, 7.02, 6.8])            # interior peak between poses 1 and 2
-    data = {"pip_pcl_central_ulnar_length_mm": along}
+    data = {"pip_pcl_central_ulnar": along}
     names = [("pip_pcl_central_ulnar", ("ligaments", "pip", "pcl_central", "ulnar"), "pip")]
     est, warn = estimate.estimate_from_lengths(data, names, {"pip_pcl_central_ulnar": 7.0})
     lr, lm, e, l0 = est["pip_pcl_central_ulnar"]

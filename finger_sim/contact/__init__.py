@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .geometry import ContactMesh
+from .geometry import ContactMesh, geometry_key
 from .volume import (MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, STATUS_OK, new_leaf_cache,
                      overlap_pieces)
 
@@ -31,10 +31,9 @@ def _as_contact_mesh(mesh, name):
     """ContactMesh of a trimesh, built once per distinct geometry (keyed by its bytes)."""
     if isinstance(mesh, ContactMesh):
         return mesh
-    import hashlib
     v = np.ascontiguousarray(mesh.vertices, float)
     f = np.ascontiguousarray(mesh.faces, np.int64)
-    key = hashlib.sha1(v.tobytes() + f.tobytes()).hexdigest()
+    key = geometry_key(v, f)
     cm = _MESH_CACHE.get(key)
     if cm is None:
         if len(_MESH_CACHE) > 32:

@@ -195,7 +195,12 @@ def node_obbs(vert, face, order, start, count, left, right):
                        np.ascontiguousarray(order, np.int64), lo, hi)
 
 
-_STATIC: dict = {}     # sha1 of (vertices, faces) -> ContactMesh._static(...)
+_STATIC: dict = {}     # geometry_key -> ContactMesh._static(...)
+
+
+def geometry_key(vert: np.ndarray, face: np.ndarray) -> bytes:
+    """Digest of a mesh's shapes and bytes: equal for equal geometry."""
+    return hashlib.sha1(repr((vert.shape, face.shape)).encode() + vert.tobytes() + face.tobytes()).digest()
 
 
 class ContactMesh:
@@ -209,7 +214,7 @@ class ContactMesh:
         if vert.ndim != 2 or vert.shape[1] != 3 or face.ndim != 2 or face.shape[1] != 3:
             raise ValueError(f"{name}: vertices must be (n,3) and faces (m,3)")
         self.name = name
-        key = hashlib.sha1(repr((vert.shape, face.shape)).encode() + vert.tobytes() + face.tobytes()).digest()
+        key = geometry_key(vert, face)
         static = _STATIC.get(key)
         if static is None:
             static = self._static(vert, face, name)

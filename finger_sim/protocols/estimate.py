@@ -101,12 +101,12 @@ def longest(q):
 
 def estimate_from_lengths(along, names, rest):
     """{name: (l_rest, l_max, eps*, l0)}, warnings: l_rest = rest[name] (mm, the settle held
-    at the resting angles), l_max the longest of along[f"{name}_length_mm"] (the settles
-    along the range). A ligament never longer than at rest keeps its eps* (None here)."""
+    at the resting angles), l_max the longest of along[name] (mm, the settles along the
+    range). A ligament never longer than at rest keeps its eps* (None here)."""
     warn, est = [], {}
     for name, _, _ in names:
         l_rest = float(rest[name])
-        l_max = longest(along[f"{name}_length_mm"])
+        l_max = longest(along[name])
         if l_max <= l_rest * (1 + 1e-9):
             warn.append(f"{name}: never longer than at rest (l_max {l_max:.4f} <= l_rest {l_rest:.4f} mm); "
                         "kept its eps*")
@@ -146,7 +146,9 @@ def held_lengths(ctx: Context, params: dict, names, pip: float, dip: float, out:
     return lengths, band
 
 
-def apply_estimates(params, names, est, linear=False):
+def apply_estimates(params, names, est):
+    """params with each estimated ligament's eps* and l0 (a ligament without an estimate keeps
+    its eps* and gets the l0 that puts l_rest at eps*/4), every one on the Decraemer law."""
     p = copy.deepcopy(params)
     for name, key, _ in names:
         e = _entry(p, key)
@@ -155,11 +157,7 @@ def apply_estimates(params, names, est, linear=False):
             e["eps_star"], e["rest_length"] = eps, l0
         elif l_rest is not None:
             e["rest_length"] = 4.0 * l_rest / (float(e["eps_star"]) + 4.0)
-        if linear:
-            # the Decraemer law beyond its toe has slope K / l0 (N/mm): the linear start
-            e["type"] = "spring"
-        else:
-            e.pop("type", None)
+        e.pop("type", None)
     return p
 
 
@@ -238,8 +236,7 @@ def protocol(ctx: Context) -> int:
             print(f"estimate-ligaments: iteration {it}: {exc}")
             code = 1
             break
-        data = {f"{n}_length_mm": np.array([h[n] for h in along]) for n, _, _ in names}
-        est, warn = estimate_from_lengths(data, names, rest)
+        est, warn = estimate_from_lengths({n: [h[n] for h in along] for n, _, _ in names}, names, rest)
         band = {n: max(b[n] for b in bands) for n, _, _ in names}
         worst_band = max(band, key=band.get)
         print(f"iteration {it}: {len(path) + 1} held settles; largest length band over their last {BAND_S:g} s "
@@ -263,7 +260,7 @@ def protocol(ctx: Context) -> int:
         prev = est
         # from the params without an earlier estimate: a ligament never longer than at rest
         # keeps the table's eps* (as the written overlay does), not the file's
-        params = apply_estimates(table, names, est, linear=False)
+        params = apply_estimates(table, names, est)
         if converged:
             break
     out = ctx.out
