@@ -141,6 +141,27 @@ def test_concave_socket_volume_matches_boolean():
     assert x == pytest.approx(expected, rel=0.05)
 
 
+@pytest.mark.parametrize("offset, angle", [([0.2, -0.1, -0.36], 0.0), ([0.05, 0.3, -0.33], 0.7),
+                                           ([-0.4, 0.0, -0.2], 2.1)])
+def test_closest_points_are_the_nearest_points_of_each_whole_surface(offset, angle):
+    """P1 and P2 (the kernel searches only the piece's own triangles, skipping those whose
+    reach cannot come nearer) are the points of each whole mesh nearest to the centroid, as
+    trimesh's independent closest-point query finds them."""
+    from finger_sim.compile import primitive_mesh
+    sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 4})
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=5.0)
+    pa = trimesh.transformations.rotation_matrix(angle, [0.3, 1.0, -0.2])
+    pa[:3, 3] = offset
+    V, c, p1, p2, x = penetration(ball, pa, sock, np.eye(4))
+    assert V > 0
+    posed = ball.copy()
+    posed.apply_transform(pa)
+    for mesh, p in ((posed, p1), (sock, p2)):
+        q, d, _ = trimesh.proximity.closest_point(mesh, [c])
+        assert np.linalg.norm(p - c) == pytest.approx(d[0], rel=1e-9, abs=1e-12)
+        assert np.allclose(p, q[0], atol=1e-7)
+
+
 def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
     """Along a path of small relative motions (a ball sliding and turning in a socket) the
     cached evaluation equals the plain one exactly while B moved less than the margin, and

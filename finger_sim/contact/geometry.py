@@ -32,6 +32,8 @@ MESH_FIELDS = (
     "vv_idx",     # (nvv,)  int64    neighbour vertex indices
     "vt_adr",     # (nv+1,) int64    CSR offsets of vertex -> incident triangles
     "vt_idx",     # (nvt,)  int64    incident triangle indices
+    "tri_r",      # (nf,)   float64  reach of each triangle from its first corner (mm): a
+                  #                  bound that lets the closest-point search skip triangles
     "scratch",    # tuple in SCRATCH_FIELDS order: the contact kernel's working memory
 )
 
@@ -258,6 +260,7 @@ class ContactMesh:
         m.vv_adr, m.vv_idx = _csr(rows, cols, nv)
         tid = np.arange(len(face), dtype=np.int64)
         m.vt_adr, m.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
+        m.tri_r = np.maximum(np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1))
         # not flagged read-only: numba would type (and compile) every kernel anew for it
         return vars(m)
 

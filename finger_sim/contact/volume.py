@@ -566,8 +566,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     taking arrays costs reference counting per call in this loop.
     Returns (npair, nx, ncr, node pairs visited, leaf pairs, status, pairs recorded,
     triangle pairs box-tested)."""
-    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, wA) = A
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, wB) = B
+    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, trA, wA) = A
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, trB, wB) = B
     nvA = vA.shape[0]
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
@@ -873,7 +873,7 @@ def _cache_mode(R, t, meta):
 def _cache_store(B, R, t, nrec, region, meta):
     """Record the pose and the region (centre, radius in B's frame) of the B leaves the
     recording descent reached (B's root box when none was near)."""
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, wB) = B
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, trB, wB) = B
     if nrec < 0:
         meta[0] = -1.0
         return
@@ -1123,8 +1123,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     triangles, triangle pairs box-tested.
     Returns (number of pieces, status).
     """
-    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, wA) = A
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, wB) = B
+    (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, trA, wA) = A
+    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, trB, wB) = B
     nvA = vA.shape[0]
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
@@ -1523,44 +1523,64 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
             vol *= du * dv
             c = cu * e1 + cv * e2 + cz * n
             area = ncell * du * dv
-        # --- 5. closest points on each surface to the centroid
-        best1 = 1e300
-        best2 = 1e300
+        # --- 5. closest points on each surface to the centroid. A triangle lies within
+        # tri_r of its first corner, so one whose corner is farther than the nearest
+        # corner's triangle's distance + tri_r cannot be nearer: skipped, the rest are
+        # searched in order (the same first nearest triangle as a search of all of them)
         p1 = c.copy()
         p2 = c.copy()
         m1 = np.zeros(3)   # interpolated outward vertex normal at p1 (A) and p2 (B)
         m2 = np.zeros(3)
         cx, cy, cz = c[0], c[1], c[2]
-        for it in range(nloc):
-            if piece[it] != pc:
+        for side in range(2):
+            V = vA if side == 0 else vb
+            F = fA if side == 0 else fB
+            TR = trA if side == 0 else trB
+            seed = -1
+            dmin = 1e300
+            for it in range(nloc):
+                if piece[it] == pc and loc_mesh[it] == side:
+                    i0 = F[loc_tri[it], 0]
+                    d = (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2
+                    if d < dmin:
+                        dmin = d
+                        seed = it
+            if seed < 0:
                 continue
-            tri = loc_tri[it]
-            if loc_mesh[it] == 0:
-                V = vA
-                i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
-            else:
-                V = vb
-                i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+            tri = loc_tri[seed]
+            i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
             wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1], V[i1, 2],
                                        V[i2, 0], V[i2, 1], V[i2, 2])
-            qx = wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0]
-            qy = wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1]
-            qz = wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2]
-            d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
-            if loc_mesh[it] == 0:
-                if d < best1:
-                    best1 = d
-                    p1[0], p1[1], p1[2] = qx, qy, qz
-                    for k in range(3):
-                        m1[k] = wa * vnA[i0, k] + wb * vnA[i1, k] + wc * vnA[i2, k]
-            else:
-                if d < best2:
-                    best2 = d
-                    p2[0], p2[1], p2[2] = qx, qy, qz
-                    for k in range(3):
-                        m2[k] = R[k, 0] * (wa * vnB[i0, 0] + wb * vnB[i1, 0] + wc * vnB[i2, 0]) + \
-                            R[k, 1] * (wa * vnB[i0, 1] + wb * vnB[i1, 1] + wc * vnB[i2, 1]) + \
-                            R[k, 2] * (wa * vnB[i0, 2] + wb * vnB[i1, 2] + wc * vnB[i2, 2])
+            reach = math.sqrt((wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0] - cx) ** 2 +
+                              (wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1] - cy) ** 2 +
+                              (wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2] - cz) ** 2) * (1.0 + 1e-12) + 1e-12
+            best = 1e300
+            for it in range(nloc):
+                if piece[it] != pc or loc_mesh[it] != side:
+                    continue
+                tri = loc_tri[it]
+                i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
+                lim = reach + TR[tri]
+                if (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2 > lim * lim:
+                    continue
+                wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1],
+                                           V[i1, 2], V[i2, 0], V[i2, 1], V[i2, 2])
+                qx = wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0]
+                qy = wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1]
+                qz = wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2]
+                d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
+                if d < best:
+                    best = d
+                    if side == 0:
+                        p1[0], p1[1], p1[2] = qx, qy, qz
+                        for k in range(3):
+                            m1[k] = wa * vnA[i0, k] + wb * vnA[i1, k] + wc * vnA[i2, k]
+                    else:
+                        p2[0], p2[1], p2[2] = qx, qy, qz
+                        for k in range(3):
+                            m2[k] = R[k, 0] * (wa * vnB[i0, 0] + wb * vnB[i1, 0] + wc * vnB[i2, 0]) + \
+                                R[k, 1] * (wa * vnB[i0, 1] + wb * vnB[i1, 1] + wc * vnB[i2, 1]) + \
+                                R[k, 2] * (wa * vnB[i0, 2] + wb * vnB[i1, 2] + wc * vnB[i2, 2])
         dvec = p2 - p1
         x = math.sqrt(dvec @ dvec)
         nc = n
