@@ -45,7 +45,7 @@ NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 -
 CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
-CACHE_META = 18         # [n recorded (-1 none), margin, R0 (9), t0 (3), region centre (3), radius]
+CACHE_META = 20         # [n recorded (-1 none), margin, R0 (9), t0 (3), region box lo (3), hi (3)]
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
@@ -842,28 +842,40 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
 @njit(cache=True)
 def _cache_mode(R, t, meta):
     """(mode, moved): CACHE_USE if the recorded triangle pairs still cover every touching
-    one: no point of the recorded part of B (a ball of radius meta[17] about meta[14:17], B
-    frame) moved more than the margin in A's frame since the recording pose (meta[2:11] R,
-    meta[11:14] t); `moved` bounds that motion (mm), so only the recorded pairs nearer than
-    it need a test."""
+    one: no point of the recorded part of B (the box meta[14:17] - meta[17:20], B frame)
+    moved more than the margin in A's frame since the recording pose (meta[2:11] R,
+    meta[11:14] t); `moved` is that motion's largest value (mm), so only the recorded pairs
+    nearer than it need a test. A point p moved by |(R - R0) p + t - t0|, convex in p: its
+    largest value over the box is at a corner, so the bound is exact for the box (a
+    bounding ball's |.| at the centre + ||R - R0|| radius overstates a turn about an axis
+    near the box, the joints' case, by up to 1.4-2x)."""
     margin = meta[1]
     if margin <= 0.0:
         return CACHE_OFF, 0.0
     if meta[0] < 0.0:
         return CACHE_BUILD, 0.0
-    dr = 0.0
-    for i in range(3):
-        for j in range(3):
-            d = R[i, j] - meta[2 + 3 * i + j]
-            dr += d * d
-    dr = math.sqrt(dr)
-    dc = 0.0
-    for i in range(3):
-        d = t[i] - meta[11 + i]
-        for j in range(3):
-            d += (R[i, j] - meta[2 + 3 * i + j]) * meta[14 + j]
-        dc += d * d
-    moved = math.sqrt(dc) + dr * meta[17]
+    d00 = R[0, 0] - meta[2]
+    d01 = R[0, 1] - meta[3]
+    d02 = R[0, 2] - meta[4]
+    d10 = R[1, 0] - meta[5]
+    d11 = R[1, 1] - meta[6]
+    d12 = R[1, 2] - meta[7]
+    d20 = R[2, 0] - meta[8]
+    d21 = R[2, 1] - meta[9]
+    d22 = R[2, 2] - meta[10]
+    e0 = t[0] - meta[11]
+    e1 = t[1] - meta[12]
+    e2 = t[2] - meta[13]
+    worst = 0.0
+    for corner in range(8):
+        px = meta[17] if corner & 1 else meta[14]
+        py = meta[18] if corner & 2 else meta[15]
+        pz = meta[19] if corner & 4 else meta[16]
+        u0 = d00 * px + d01 * py + d02 * pz + e0
+        u1 = d10 * px + d11 * py + d12 * pz + e1
+        u2 = d20 * px + d21 * py + d22 * pz + e2
+        worst = max(worst, u0 * u0 + u1 * u1 + u2 * u2)
+    moved = math.sqrt(worst)
     if moved <= margin:
         return CACHE_USE, moved
     return CACHE_BUILD, 0.0
@@ -871,28 +883,24 @@ def _cache_mode(R, t, meta):
 
 @njit(cache=True)
 def _cache_store(B, R, t, nrec, region, meta):
-    """Record the pose and the region (centre, radius in B's frame) of the B leaves the
-    recording descent reached (B's root box when none was near)."""
+    """Record the pose and the region (box in B's frame) of the B leaves the recording
+    descent reached (B's root box when none was near)."""
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, trB, wB) = B
     if nrec < 0:
         meta[0] = -1.0
         return
-    c = np.zeros(3)
     if region[3] < region[0]:
-        c[:] = ocB[0]
-        rad = math.sqrt(ohB[0, 0] ** 2 + ohB[0, 1] ** 2 + ohB[0, 2] ** 2)
-    else:
         for i in range(3):
-            c[i] = 0.5 * (region[i] + region[3 + i])
-        rad = 0.5 * math.sqrt((region[3] - region[0]) ** 2 + (region[4] - region[1]) ** 2 +
-                              (region[5] - region[2]) ** 2)
+            ext = abs(oaB[0, 0, i]) * ohB[0, 0] + abs(oaB[0, 1, i]) * ohB[0, 1] + abs(oaB[0, 2, i]) * ohB[0, 2]
+            region[i] = ocB[0, i] - ext
+            region[3 + i] = ocB[0, i] + ext
     meta[0] = float(nrec)
     for i in range(3):
         for j in range(3):
             meta[2 + 3 * i + j] = R[i, j]
         meta[11 + i] = t[i]
-        meta[14 + i] = c[i]
-    meta[17] = rad
+        meta[14 + i] = region[i]
+        meta[17 + i] = region[3 + i]
 
 
 def new_leaf_cache(margin=0.0, capacity=200000):
