@@ -199,11 +199,12 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
     assert reused >= 20 and rebuilt >= 4 and skipped > 0
 
 
-def test_cache_motion_bound_covers_every_point_of_the_region_and_is_attained():
-    """The cache's `moved` after a turn about an axis near the recorded region (a joint's
-    case) is at least the displacement of every socket vertex inside the recorded box, and
-    equals the largest displacement over the box (attained at a corner, computed here
-    directly from the two poses), well below a bounding ball's |centre| + ||dR|| radius."""
+def test_cache_motion_bound_covers_every_point_of_the_regions_and_is_attained():
+    """The cache's `moved` after a turn about an axis near the recorded regions (a joint's
+    case) is at least the displacement of every socket vertex inside both recorded boxes
+    (B's, and now A's), equals the smaller of the two boxes' largest displacements
+    (attained at a corner, computed here directly from the two poses), and is well below a
+    bounding ball's |centre| + ||dR|| radius."""
     from finger_sim.compile import primitive_mesh
     from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, _cache_mode, new_leaf_cache, overlap_pieces
     from scipy.spatial.transform import Rotation
@@ -213,20 +214,28 @@ def test_cache_motion_bound_covers_every_point_of_the_region_and_is_attained():
     leaves, meta = new_leaf_cache(0.05)
     R0, t0 = np.eye(3), np.array([0.0, 0.0, 0.36])
     overlap_pieces(A, B, R0, t0, 0, np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros(8, np.int64), 0, leaves, meta)
-    lo, hi = meta[14:17].copy(), meta[17:20].copy()
-    dR = Rotation.from_rotvec([0.001, -0.0005, 0.00025]).as_matrix()
-    pivot = np.array([0.0, 0.0, -4.0])                 # axis through the cavity floor's region
-    R, t = dR @ R0, dR @ (t0 - pivot) + pivot
-    mode, moved = _cache_mode(R, t, meta)
-    assert mode == 2                                  # CACHE_USE: within the margin
-    disp = lambda p: np.linalg.norm(p @ (R - R0).T + (t - t0), axis=-1)
-    inside = np.all((sock.vertices >= lo) & (sock.vertices <= hi), axis=1)
-    assert inside.sum() > 50 and moved >= disp(sock.vertices[inside]).max()
-    corners = np.array([[hi[0] if k & 1 else lo[0], hi[1] if k & 2 else lo[1], hi[2] if k & 4 else lo[2]]
-                        for k in range(8)])
-    assert moved == pytest.approx(disp(corners).max(), rel=1e-12)
-    ball_bound = disp(0.5 * (lo + hi)[None])[0] + np.linalg.norm(R - R0) * 0.5 * np.linalg.norm(hi - lo)
-    assert moved < 0.9 * ball_bound
+    lo_b, hi_b, lo_a, hi_a = (meta[k:k + 3].copy() for k in (14, 17, 20, 23))
+    box = lambda lo, hi: np.array([[hi[0] if k & 1 else lo[0], hi[1] if k & 2 else lo[1],
+                                    hi[2] if k & 4 else lo[2]] for k in range(8)])
+    within = lambda p, lo, hi: np.all((p >= lo) & (p <= hi), axis=1)
+    for rotvec, pivot in (([0.001, -0.0005, 0.00025], [0.0, 0.0, -4.0]),     # about the cavity floor
+                          ([0.002, 0.001, -0.003], [0.0, 0.0, -0.36])):     # the ball spinning
+        dR = Rotation.from_rotvec(rotvec).as_matrix()
+        pivot = np.array(pivot)
+        R, t = dR @ R0, dR @ (t0 - pivot) + pivot
+        mode, moved = _cache_mode(R, t, meta)
+        assert mode == 2                              # CACHE_USE: within the margin
+        moved_b = lambda p: np.linalg.norm(p @ (R - R0).T + (t - t0), axis=-1)     # B point p
+        now = sock.vertices @ R.T + t                 # socket vertices in the ball's frame now
+        both = within(sock.vertices, lo_b, hi_b) & within(now, lo_a, hi_a)
+        assert both.sum() > 50 and moved >= moved_b(sock.vertices[both]).max()
+        # the point of B now at y moved by y - (R0 R^T (y - t) + t0)
+        moved_a = lambda y: np.linalg.norm(y - ((y - t) @ R @ R0.T + t0), axis=-1)
+        assert moved == pytest.approx(min(moved_b(box(lo_b, hi_b)).max(), moved_a(box(lo_a, hi_a)).max()),
+                                      rel=1e-12)
+        ball_bound = (moved_b(0.5 * (lo_b + hi_b)[None])[0]
+                      + np.linalg.norm(R - R0) * 0.5 * np.linalg.norm(hi_b - lo_b))
+        assert moved < 0.9 * ball_bound
 
 
 @functools.cache

@@ -45,7 +45,7 @@ NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 -
 CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
-CACHE_META = 20         # [n recorded (-1 none), margin, R0 (9), t0 (3), region box lo (3), hi (3)]
+CACHE_META = 26         # [n recorded (-1 none), margin, R0 (9), t0 (3), B region lo (3), hi (3), A region lo, hi]
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
@@ -556,8 +556,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     the margin, unless B's triangle lies wholly beyond the margin on one side of A's
     triangle's plane or along another separating axis (moving < margin it cannot cross
     it), with that separation (`_triangle_gap`); only the pairs the plain descent reaches
-    are tested; `region` (6,) receives the box (B frame) of the B leaves reached, whose
-    motion the cache's validity check bounds. CACHE_USE: no descent; of the first
+    are tested; `region` (12,) receives the boxes of the B leaves reached (B frame) and of
+    the A leaves reached (A frame), whose relative motion the cache's validity check bounds. CACHE_USE: no descent; of the first
     `ntris_in` recorded triangle pairs (a superset of the touching ones while B moved
     < margin) those nearer than B has `moved` since are tested, in the same order, so the
     result is the same as the plain descent's.
@@ -667,6 +667,10 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                                abs(oaB[ib, 2, i]) * ohB[ib, 2])
                         region[i] = min(region[i], ocB[ib, i] - ext)
                         region[3 + i] = max(region[3 + i], ocB[ib, i] + ext)
+                        ext = (abs(oaA[ia, 0, i]) * ohA[ia, 0] + abs(oaA[ia, 1, i]) * ohA[ia, 1] +
+                               abs(oaA[ia, 2, i]) * ohA[ia, 2])
+                        region[6 + i] = min(region[6 + i], ocA[ia, i] - ext)
+                        region[9 + i] = max(region[9 + i], ocA[ia, i] + ext)
                 in_leaf = True
                 ka = sA[ia]
                 ka_end = sA[ia] + cA[ia]
@@ -842,65 +846,89 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
 @njit(cache=True)
 def _cache_mode(R, t, meta):
     """(mode, moved): CACHE_USE if the recorded triangle pairs still cover every touching
-    one: no point of the recorded part of B (the box meta[14:17] - meta[17:20], B frame)
-    moved more than the margin in A's frame since the recording pose (meta[2:11] R,
-    meta[11:14] t); `moved` is that motion's largest value (mm), so only the recorded pairs
-    nearer than it need a test. A point p moved by |(R - R0) p + t - t0|, convex in p: its
-    largest value over the box is at a corner, so the bound is exact for the box (a
-    bounding ball's |.| at the centre + ||R - R0|| radius overstates a turn about an axis
-    near the box, the joints' case, by up to 1.4-2x)."""
+    one: the parts of B and A that the recording descent reached (boxes meta[14:20] in B's
+    frame, meta[20:26] in A's) moved less than the margin relative to each other since the
+    recording pose (meta[2:11] R0, meta[11:14] t0); `moved` is that motion (mm), so only
+    the recorded pairs nearer than it need a test. A point p of B moved by
+    |(R - R0) p + t - t0| in A's frame; the point of B now at y of A's box moved by
+    |(I - R0 R^T) y + R0 R^T t - t0|. Both are convex, so their largest value over a box is
+    at a corner: exact for the box (a bounding ball's |centre| + ||R - R0|| radius
+    overstates a turn about an axis near the box, the joints' case, by up to 1.4-2x). A
+    touching pair's point lies in both boxes, so the smaller bound holds: the A side's when
+    B is the larger body or turns about a point of A (a ball spinning in its socket)."""
     margin = meta[1]
     if margin <= 0.0:
         return CACHE_OFF, 0.0
     if meta[0] < 0.0:
         return CACHE_BUILD, 0.0
-    d00 = R[0, 0] - meta[2]
-    d01 = R[0, 1] - meta[3]
-    d02 = R[0, 2] - meta[4]
-    d10 = R[1, 0] - meta[5]
-    d11 = R[1, 1] - meta[6]
-    d12 = R[1, 2] - meta[7]
-    d20 = R[2, 0] - meta[8]
-    d21 = R[2, 1] - meta[9]
-    d22 = R[2, 2] - meta[10]
-    e0 = t[0] - meta[11]
-    e1 = t[1] - meta[12]
-    e2 = t[2] - meta[13]
-    worst = 0.0
-    for corner in range(8):
-        px = meta[17] if corner & 1 else meta[14]
-        py = meta[18] if corner & 2 else meta[15]
-        pz = meta[19] if corner & 4 else meta[16]
-        u0 = d00 * px + d01 * py + d02 * pz + e0
-        u1 = d10 * px + d11 * py + d12 * pz + e1
-        u2 = d20 * px + d21 * py + d22 * pz + e2
-        worst = max(worst, u0 * u0 + u1 * u1 + u2 * u2)
-    moved = math.sqrt(worst)
+    moved = _box_motion(R, t, meta, 14)
+    # the A side: S = R0 R^T, displacement (I - S) y + S t - t0
+    s00 = meta[2] * R[0, 0] + meta[3] * R[0, 1] + meta[4] * R[0, 2]
+    s01 = meta[2] * R[1, 0] + meta[3] * R[1, 1] + meta[4] * R[1, 2]
+    s02 = meta[2] * R[2, 0] + meta[3] * R[2, 1] + meta[4] * R[2, 2]
+    s10 = meta[5] * R[0, 0] + meta[6] * R[0, 1] + meta[7] * R[0, 2]
+    s11 = meta[5] * R[1, 0] + meta[6] * R[1, 1] + meta[7] * R[1, 2]
+    s12 = meta[5] * R[2, 0] + meta[6] * R[2, 1] + meta[7] * R[2, 2]
+    s20 = meta[8] * R[0, 0] + meta[9] * R[0, 1] + meta[10] * R[0, 2]
+    s21 = meta[8] * R[1, 0] + meta[9] * R[1, 1] + meta[10] * R[1, 2]
+    s22 = meta[8] * R[2, 0] + meta[9] * R[2, 1] + meta[10] * R[2, 2]
+    e0 = s00 * t[0] + s01 * t[1] + s02 * t[2] - meta[11]
+    e1 = s10 * t[0] + s11 * t[1] + s12 * t[2] - meta[12]
+    e2 = s20 * t[0] + s21 * t[1] + s22 * t[2] - meta[13]
+    moved = min(moved, _corner_max(1.0 - s00, -s01, -s02, -s10, 1.0 - s11, -s12, -s20, -s21, 1.0 - s22,
+                                   e0, e1, e2, meta, 20))
     if moved <= margin:
         return CACHE_USE, moved
     return CACHE_BUILD, 0.0
 
 
+@njit(cache=True, inline="always")
+def _box_motion(R, t, meta, k):
+    """Largest |(R - R0) p + t - t0| over the box meta[k:k+3] - meta[k+3:k+6] (B frame)."""
+    return _corner_max(R[0, 0] - meta[2], R[0, 1] - meta[3], R[0, 2] - meta[4],
+                       R[1, 0] - meta[5], R[1, 1] - meta[6], R[1, 2] - meta[7],
+                       R[2, 0] - meta[8], R[2, 1] - meta[9], R[2, 2] - meta[10],
+                       t[0] - meta[11], t[1] - meta[12], t[2] - meta[13], meta, k)
+
+
+@njit(cache=True, inline="always")
+def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, meta, k):
+    """Largest |D p + e| over the corners p of the box meta[k:k+3] - meta[k+3:k+6]."""
+    worst = 0.0
+    for corner in range(8):
+        px = meta[k + 3] if corner & 1 else meta[k]
+        py = meta[k + 4] if corner & 2 else meta[k + 1]
+        pz = meta[k + 5] if corner & 4 else meta[k + 2]
+        u0 = d00 * px + d01 * py + d02 * pz + e0
+        u1 = d10 * px + d11 * py + d12 * pz + e1
+        u2 = d20 * px + d21 * py + d22 * pz + e2
+        worst = max(worst, u0 * u0 + u1 * u1 + u2 * u2)
+    return math.sqrt(worst)
+
+
 @njit(cache=True)
-def _cache_store(B, R, t, nrec, region, meta):
-    """Record the pose and the region (box in B's frame) of the B leaves the recording
-    descent reached (B's root box when none was near)."""
-    (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, trB, wB) = B
+def _cache_store(A, B, R, t, nrec, region, meta):
+    """Record the pose and the regions (boxes, B's in its frame, A's in its) of the leaves
+    the recording descent reached (each mesh's root box when none was near)."""
     if nrec < 0:
         meta[0] = -1.0
         return
-    if region[3] < region[0]:
-        for i in range(3):
-            ext = abs(oaB[0, 0, i]) * ohB[0, 0] + abs(oaB[0, 1, i]) * ohB[0, 1] + abs(oaB[0, 2, i]) * ohB[0, 2]
-            region[i] = ocB[0, i] - ext
-            region[3 + i] = ocB[0, i] + ext
+    for side in range(2):
+        M = B if side == 0 else A
+        oc, oa, oh = M[4], M[5], M[6]
+        k = 6 * side
+        if region[k + 3] < region[k]:
+            for i in range(3):
+                ext = abs(oa[0, 0, i]) * oh[0, 0] + abs(oa[0, 1, i]) * oh[0, 1] + abs(oa[0, 2, i]) * oh[0, 2]
+                region[k + i] = oc[0, i] - ext
+                region[k + 3 + i] = oc[0, i] + ext
     meta[0] = float(nrec)
     for i in range(3):
         for j in range(3):
             meta[2 + 3 * i + j] = R[i, j]
         meta[11 + i] = t[i]
+    for i in range(12):
         meta[14 + i] = region[i]
-        meta[17 + i] = region[3 + i]
 
 
 def new_leaf_cache(margin=0.0, capacity=200000):
@@ -1151,14 +1179,16 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     mode, moved = _cache_mode(R, t, meta)
-    region = np.empty(6)
-    region[:3] = 1e300
-    region[3:] = -1e300
+    region = np.empty(12)
+    region[0:3] = 1e300
+    region[3:6] = -1e300
+    region[6:9] = 1e300
+    region[9:12] = -1e300
     npair, nx, ncr, nvisit, nleaf, status, nrec, ntest = _descend(
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
         mode, leaves, int(meta[0]), meta[1], region, moved)
     if mode == CACHE_BUILD:
-        _cache_store(B, R, t, nrec, region, meta)
+        _cache_store(A, B, R, t, nrec, region, meta)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
