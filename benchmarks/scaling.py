@@ -1,13 +1,17 @@
 """Contact cost and accuracy vs mesh resolution at one pose (issue: cost follows the patch).
 
-    python benchmarks/scaling.py [--resolutions 12,24,48,96]
+    python benchmarks/scaling.py [--resolutions 12,28,64,140] [--flexion]
 
 For each resolution the parametric bones are regenerated (finger-sim make-geometry
---resolution N), the finger is posed at PIP 45 deg, DIP 30 deg, and MP / DP are pushed
-0.2 mm along the distal bone's long axis, past the joint clearance,
-into the heads. Printed per resolution: triangles per bone, median microseconds per
-evaluation of the PIP and DIP pairs, overlap volume and force of each (they should
-converge as the mesh is refined).
+--resolution N; 12, 28, 64, 140 give about 2k, 4k, 16k and 64k triangles per bone, 12 being
+the generator's smallest), the finger is posed at PIP 45 deg, DIP 30 deg, and MP / DP are
+pushed 0.2 mm along the distal bone's long axis, past the joint clearance, into the heads.
+Printed per resolution: triangles per bone, median microseconds per evaluation of the PIP
+and DIP pairs with a full tree descent and with the descent cache recorded 1 um away (a
+Newton iterate's call), overlap volume and force of each (they should converge as the
+mesh is refined); then each cost at the largest resolution over the one nearest 4k
+triangles. --flexion also runs the default flexion on each mesh set (wall time, force
+evaluations, PIP / DIP reached; the ligaments keep the default mesh's estimates).
 """
 from __future__ import annotations
 
@@ -50,12 +54,15 @@ def pushed_model(mesh_dir, push=0.12):
 def main():
     from _timing import median_seconds
     from finger_sim.dynamics import Evaluation, pair_loads, rotations
+    from finger_sim.contact.volume import new_leaf_cache
     from finger_sim.geometry.parametric import make_geometry
     ap = argparse.ArgumentParser()
-    ap.add_argument("--resolutions", default="12,24,48,96")
+    ap.add_argument("--resolutions", default="12,28,64,140")
+    ap.add_argument("--flexion", action="store_true", help="also time the default flexion on each mesh set")
     args = ap.parse_args()
-    print(f"{'res':>4} {'tris PP':>8} {'tris MP':>8} | {'pip us':>8} {'V mm3':>10} {'F N':>8} | "
-          f"{'dip us':>8} {'V mm3':>10} {'F N':>8}")
+    print(f"{'res':>4} {'tris PP':>8} {'tris MP':>8} | {'pip us':>8} {'cached':>7} {'V mm3':>10} {'F N':>8} | "
+          f"{'dip us':>8} {'cached':>7} {'V mm3':>10} {'F N':>8}")
+    rows = []
     for res in [int(r) for r in args.resolutions.split(",")]:
         d = Path(tempfile.mkdtemp(prefix=f"scaling_{res}_"))
         make_geometry(ROOT / "params/geometry.yaml", d, res)
@@ -74,10 +81,46 @@ def main():
                 return pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, ev.pair_pieces[p])
             r = call()
             t = median_seconds(call, 15)
-            out.append((1e6 * t, r[4], r[2]))
+            # the cache recorded with B 1 um away along x (A's frame), then used here
+            cache = new_leaf_cache(m.integrator["cache_margin"])
+            i2 = m.pair_b2[p]
+            x_near = x.copy()
+            x_near[i2] = x[i2] + 1e-3 * ev.rot[m.pair_b1[p]][:, 0]
+            pair_loads(m, p, arrays, x_near, ev.rot, v, w, f, tau, ev.pair_pieces[p], cache)
+            rc = pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, ev.pair_pieces[p], cache)
+            assert rc[4] == r[4], "cached and plain overlap volumes differ"
+            tc = median_seconds(lambda: pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, ev.pair_pieces[p], cache),
+                                50)
+            out.append((1e6 * t, 1e6 * tc, r[4], r[2]))
         ntri = [len(m.meshes[m.body_mesh[m.body_names.index(b)]].face) for b in ("pp", "mp")]
-        print(f"{res:4d} {ntri[0]:8d} {ntri[1]:8d} | {out[0][0]:8.0f} {out[0][1]:10.5f} {out[0][2]:8.3f} | "
-              f"{out[1][0]:8.0f} {out[1][1]:10.5f} {out[1][2]:8.3f}", flush=True)
+        rows.append((res, ntri, out))
+        print(f"{res:4d} {ntri[0]:8d} {ntri[1]:8d} | {out[0][0]:8.0f} {out[0][1]:7.0f} {out[0][2]:10.5f} "
+              f"{out[0][3]:8.3f} | {out[1][0]:8.0f} {out[1][1]:7.0f} {out[1][2]:10.5f} {out[1][3]:8.3f}", flush=True)
+        if args.flexion:
+            flexion_row(d)
+    if len(rows) > 1:
+        ref = min(rows, key=lambda r: abs(r[1][0] - 4000))
+        top = rows[-1]
+        ratios = [top[2][k][j] / ref[2][k][j] for k in range(2) for j in range(2)]
+        print(f"cost at {top[1][0]} over {ref[1][0]} triangles (PP): pip {ratios[0]:.2f}x full, {ratios[1]:.2f}x cached; "
+              f"dip {ratios[2]:.2f}x full, {ratios[3]:.2f}x cached (target < 3x)")
+
+
+def flexion_row(mesh_dir):
+    """The default flexion on these meshes: wall time (kernels already compiled), steps, result."""
+    import json
+    from finger_sim.cli import main as cli
+    out = Path(tempfile.mkdtemp(prefix="scaling_flexion_"))
+    t0 = time.perf_counter()
+    code = cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
+                "--set", f"meshes={mesh_dir}"])
+    wall = time.perf_counter() - t0
+    info = json.loads((out / "run.json").read_text())
+    summ = json.loads((out / "summary.json").read_text())
+    print(f"      flexion: exit {code}, {wall:.1f} s wall ({info['wall_time_s']:.1f} s simulating), "
+          f"{info['steps']} steps, {info['force_evaluations']} force evaluations, PIP {summ['pip_flexion_max_deg']:.1f} / "
+          f"DIP {summ['dip_flexion_max_deg']:.1f} deg, FDP max {summ['fdp_force_max_N']:.1f} N; "
+          f"{info.get('stopped', '')}", flush=True)
 
 
 if __name__ == "__main__":
