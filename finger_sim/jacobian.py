@@ -39,17 +39,19 @@ def _second_body_columns(K, w0, c1, c2, r):
     both that turns every force and torque by theta:
         dW/da = -dW/dd1_trans,   dW/dtheta_k = e_k x W0 - dW/dd1_trans (e_k x r) - dW/dd1_rot_k
     (K = -dW/dd, so the signs flip with it)."""
-    D1t = K[:, c1:c1 + 3]          # -dW/dd1_trans
+    D1t = K[:, c1:c1 + 3].copy()   # -dW/dd1_trans
     D1r = K[:, c1 + 3:c1 + 6]      # -dW/dd1_rot
     K[:, c2:c2 + 3] = -D1t
+    # e_k x a is column k of -[a]x; the columns of [a]x, written out (np.cross on 3-vectors
+    # in this loop cost ~0.5 ms a call)
+    skew = lambda a: np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    turn = np.zeros((K.shape[0], 3))          # column k: e_k x (each force and torque of W0)
+    for c in (c1, c2):
+        turn[c:c + 3] = -skew(w0[c:c + 3])
+        turn[c + 3:c + 6] = -skew(w0[c + 3:c + 6])
+    er = -skew(r)                             # column k: e_k x r
     for k in range(3):
-        e = np.zeros(3)
-        e[k] = 1.0
-        turn = np.zeros(K.shape[0])
-        for c in (c1, c2):
-            turn[c:c + 3] = np.cross(e, w0[c:c + 3])
-            turn[c + 3:c + 6] = np.cross(e, w0[c + 3:c + 6])
-        K[:, c2 + 3 + k] = -turn - D1t @ np.cross(e, r) - D1r[:, k]
+        K[:, c2 + 3 + k] = -turn[:, k] - D1t @ er[:, k] - D1r[:, k]
 
 
 def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False):
