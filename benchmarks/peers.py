@@ -8,7 +8,8 @@ finger_sim collides the concave socket mesh directly. MuJoCo collides convex sha
 so the socket is split into convex pieces by CoACD; the ball is a MuJoCo sphere of the
 same mass. Both engines simulate the same time from the same start; for each the script
 prints wall time per step (total / steps, after an untimed warm-up), steps, simulated
-time, the rest-depth error against 0.01 mm and the lateral offset from the socket axis.
+time, wall seconds per simulated second (the fair speed figure: the steps differ in
+length), the rest-depth error against 0.01 mm and the lateral offset from the socket axis.
 The depth is measured geometrically from the ball centre c against the true spherical
 cavity, |c| + 5 - 5.3 mm, for both engines (finger_sim's own pair depth is also shown).
 
@@ -231,12 +232,12 @@ def run_mujoco(p, mass_kg, inertia, t_end, dt, threshold):
 
 def print_rows(rows, p):
     x_ref = p["force"] / p["k"]
-    print(f"{'engine':<14}{'us/step':>10}{'steps':>8}{'sim s':>8}{'wall s':>9}{'setup s':>9}"
+    print(f"{'engine':<14}{'us/step':>10}{'steps':>8}{'sim s':>8}{'wall s':>9}{'wall/sim':>9}{'setup s':>9}"
           f"{'depth mm':>11}{'error mm':>11}{'own depth':>11}{'lateral mm':>12}{'|v| mm/s':>10}")
     for r in rows:
         depth = geometric_depth(r.centre, p)
         print(f"{r.engine:<14}{1e6 * r.wall / max(r.steps, 1):>10.1f}{r.steps:>8d}{r.t:>8.3g}{r.wall:>9.3f}"
-              f"{r.setup:>9.2f}{depth:>11.5f}{depth - x_ref:>+11.5f}{r.own_depth:>11.5f}"
+              f"{r.wall / max(r.t, 1e-300):>9.3g}{r.setup:>9.2f}{depth:>11.5f}{depth - x_ref:>+11.5f}{r.own_depth:>11.5f}"
               f"{np.hypot(*r.centre[:2]):>12.5f}{r.speed:>10.2g}")
     for r in rows:
         print(f"  {r.engine}: {r.note}")
