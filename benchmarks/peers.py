@@ -237,7 +237,8 @@ def print_rows(rows, p):
     for r in rows:
         depth = geometric_depth(r.centre, p)
         print(f"{r.engine:<14}{1e6 * r.wall / max(r.steps, 1):>10.1f}{r.steps:>8d}{r.t:>8.3g}{r.wall:>9.3f}"
-              f"{r.wall / max(r.t, 1e-300):>9.3g}{r.setup:>9.2f}{depth:>11.5f}{depth - x_ref:>+11.5f}{r.own_depth:>11.5f}"
+              f"{r.wall / max(r.t, 1e-300):>9.3g}{r.setup:>9.2f}{depth:>11.5f}{depth - x_ref:>+11.5f}"
+              f"{r.own_depth:>11.5f}"
               f"{np.hypot(*r.centre[:2]):>12.5f}{r.speed:>10.2g}")
     for r in rows:
         print(f"  {r.engine}: {r.note}")

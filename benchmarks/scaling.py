@@ -100,9 +100,10 @@ def main():
             flexion_row(d)
     if len(rows) > 1:
         ref = min(rows, key=lambda r: abs(r[1][0] - 4000))
-        top = rows[-1]
+        top = max(rows, key=lambda r: r[1][0])
         ratios = [top[2][k][j] / ref[2][k][j] for k in range(2) for j in range(2)]
-        print(f"cost at {top[1][0]} over {ref[1][0]} triangles (PP): pip {ratios[0]:.2f}x full, {ratios[1]:.2f}x cached; "
+        print(f"cost at {top[1][0]} over {ref[1][0]} triangles (PP): pip {ratios[0]:.2f}x full, "
+              f"{ratios[1]:.2f}x cached; "
               f"dip {ratios[2]:.2f}x full, {ratios[3]:.2f}x cached (target < 3x)")
 
 
@@ -115,10 +116,14 @@ def flexion_row(mesh_dir):
     code = cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
                 "--set", f"meshes={mesh_dir}"])
     wall = time.perf_counter() - t0
+    if not (out / "summary.json").exists():
+        print(f"      flexion: exit {code} after {wall:.1f} s, no summary (see {out})", flush=True)
+        return
     info = json.loads((out / "run.json").read_text())
     summ = json.loads((out / "summary.json").read_text())
     print(f"      flexion: exit {code}, {wall:.1f} s wall ({info['wall_time_s']:.1f} s simulating), "
-          f"{info['steps']} steps, {info['force_evaluations']} force evaluations, PIP {summ['pip_flexion_max_deg']:.1f} / "
+          f"{info['steps']} steps, {info['force_evaluations']} force evaluations, "
+          f"PIP {summ['pip_flexion_max_deg']:.1f} / "
           f"DIP {summ['dip_flexion_max_deg']:.1f} deg, FDP max {summ['fdp_force_max_N']:.1f} N; "
           f"{info.get('stopped', '')}", flush=True)
 

@@ -199,43 +199,76 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
     assert reused >= 20 and rebuilt >= 4 and skipped > 0
 
 
-def test_cache_motion_bound_covers_every_point_of_the_regions_and_is_attained():
-    """The cache's `moved` after a turn about an axis near the recorded regions (a joint's
-    case) is at least the displacement of every socket vertex inside both recorded boxes
-    (B's, and now A's), equals the smaller of the two boxes' largest displacements
-    (attained at a corner, computed here directly from the two poses), and is well below a
-    bounding ball's |centre| + ||dR|| radius."""
+@pytest.mark.parametrize("lumpy_is_b", [True, False])
+def test_cache_catches_a_far_lump_swinging_into_contact(lumpy_is_b):
+    """A ball resting on a plate, with a small lump 0.1 mm above the plate 6.5 mm away (more
+    than the 0.05 mm margin: not recorded). Tilting about the contact brings the lump down.
+    While the cache is reused its result must be the plain descent's, and the lump's second
+    piece must appear; a bound over the region the recording reached (the ball's contact)
+    reused the cache here and missed it."""
+    from scipy.spatial.transform import Rotation
+    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
+    ball = trimesh.creation.icosphere(subdivisions=4, radius=5.0)
+    ball.apply_translation([0, 0, 9.99])                 # 0.01 mm into the plate's top (z = 5)
+    lump = trimesh.creation.icosphere(subdivisions=4, radius=1.0)
+    lump.apply_translation([6.5, 0, 6.1])                # 0.1 mm above it
+    lumpy = ContactMesh.from_trimesh(trimesh.util.concatenate([ball, lump])).arrays()
+    plate = trimesh.creation.box(extents=[20, 20, 10])
+    for _ in range(4):
+        plate = plate.subdivide()
+    plate = ContactMesh.from_trimesh(plate).arrays()
+    A, B = (plate, lumpy) if lumpy_is_b else (lumpy, plate)
+    pivot = np.array([0.0, 0.0, 5.0])
+    leaves, meta = new_leaf_cache(0.05)
+    out, ref, d = np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros(8, np.int64)
+    seen = set()
+    for k, th in enumerate(np.linspace(0.0, 0.03, 16)):
+        # B turned about the contact point, tipping the lump (A's frame) towards the plate
+        R = Rotation.from_rotvec([0.0, th if lumpy_is_b else -th, 0.0]).as_matrix()
+        t = pivot - R @ pivot
+        if k == 0:
+            overlap_pieces(A, B, R, t, 32, out, d, 0, leaves, meta)      # records
+            continue
+        n, _ = overlap_pieces(A, B, R, t, 32, out, d, 0, leaves.copy(), meta.copy())
+        n0, _ = overlap_pieces(A, B, R, t, 32, ref, d, 0, *new_leaf_cache())
+        assert n == n0
+        np.testing.assert_array_equal(out[:n], ref[:n0])
+        seen.add(n0)
+    assert seen == {1, 2}           # the lump came into contact along the path
+
+
+def test_cache_motion_bound_is_the_largest_motion_where_both_meshes_can_be():
+    """`moved` is the largest displacement, since the recording, of a point of B lying in
+    both meshes' root boxes now: computed here from the two poses at the corners of the
+    boxes' intersection, and at least the motion of every socket vertex in it."""
     from finger_sim.compile import primitive_mesh
     from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, _cache_mode, new_leaf_cache, overlap_pieces
     from scipy.spatial.transform import Rotation
     sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 3})
-    A = ContactMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=3, radius=5.0)).arrays()
-    B = ContactMesh.from_trimesh(sock).arrays()
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=5.0)
+    A, B = ContactMesh.from_trimesh(ball).arrays(), ContactMesh.from_trimesh(sock).arrays()
     leaves, meta = new_leaf_cache(0.05)
     R0, t0 = np.eye(3), np.array([0.0, 0.0, 0.36])
     overlap_pieces(A, B, R0, t0, 0, np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros(8, np.int64), 0, leaves, meta)
-    lo_b, hi_b, lo_a, hi_a = (meta[k:k + 3].copy() for k in (14, 17, 20, 23))
-    box = lambda lo, hi: np.array([[hi[0] if k & 1 else lo[0], hi[1] if k & 2 else lo[1],
-                                    hi[2] if k & 4 else lo[2]] for k in range(8)])
-    within = lambda p, lo, hi: np.all((p >= lo) & (p <= hi), axis=1)
-    for rotvec, pivot in (([0.001, -0.0005, 0.00025], [0.0, 0.0, -4.0]),     # about the cavity floor
-                          ([0.002, 0.001, -0.003], [0.0, 0.0, -0.36])):     # the ball spinning
-        dR = Rotation.from_rotvec(rotvec).as_matrix()
-        pivot = np.array(pivot)
-        R, t = dR @ R0, dR @ (t0 - pivot) + pivot
-        mode, moved = _cache_mode(R, t, meta)
-        assert mode == 2                              # CACHE_USE: within the margin
-        moved_b = lambda p: np.linalg.norm(p @ (R - R0).T + (t - t0), axis=-1)     # B point p
-        now = sock.vertices @ R.T + t                 # socket vertices in the ball's frame now
-        both = within(sock.vertices, lo_b, hi_b) & within(now, lo_a, hi_a)
-        assert both.sum() > 50 and moved >= moved_b(sock.vertices[both]).max()
-        # the point of B now at y moved by y - (R0 R^T (y - t) + t0)
-        moved_a = lambda y: np.linalg.norm(y - ((y - t) @ R @ R0.T + t0), axis=-1)
-        assert moved == pytest.approx(min(moved_b(box(lo_b, hi_b)).max(), moved_a(box(lo_a, hi_a)).max()),
-                                      rel=1e-12)
-        ball_bound = (moved_b(0.5 * (lo_b + hi_b)[None])[0]
-                      + np.linalg.norm(R - R0) * 0.5 * np.linalg.norm(hi_b - lo_b))
-        assert moved < 0.9 * ball_bound
+    dR = Rotation.from_rotvec([0.0008, -0.0004, 0.0002]).as_matrix()
+    pivot = np.array([0.0, 0.0, -0.36])
+    R, t = dR @ R0, dR @ (t0 - pivot) + pivot
+    mode, moved = _cache_mode(A, B, R, t, meta)
+    assert mode == 2                                  # CACHE_USE: within the margin
+    now = sock.vertices @ R.T + t                     # socket vertices in the ball's frame now
+
+    def root_corners(mesh):                           # the 8 corners of a mesh's root box
+        c, ax, h = mesh[4][0], mesh[5][0], mesh[6][0]
+        return np.array([c + sum((1 if k >> j & 1 else -1) * h[j] * ax[j] for j in range(3)) for k in range(8)])
+    ca, cb = root_corners(A), root_corners(B) @ R.T + t
+    lo = np.maximum(ca.min(0), cb.min(0))             # their axis-aligned bounds intersected
+    hi = np.minimum(ca.max(0), cb.max(0))
+    disp = lambda y: np.linalg.norm(y - ((y - t) @ R @ R0.T + t0), axis=-1)
+    corners = np.array([[hi[0] if k & 1 else lo[0], hi[1] if k & 2 else lo[1], hi[2] if k & 4 else lo[2]]
+                        for k in range(8)])
+    inside = np.all((now >= lo - 1e-9) & (now <= hi + 1e-9), axis=1)
+    assert inside.sum() > 50 and moved >= disp(now[inside]).max()
+    assert moved == pytest.approx(disp(corners).max(), rel=1e-9)
 
 
 @functools.cache

@@ -45,7 +45,7 @@ NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 -
 CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
-CACHE_META = 26         # [n recorded (-1 none), margin, R0 (9), t0 (3), B region lo (3), hi (3), A region lo, hi]
+CACHE_META = 14         # [n recorded (-1 none), margin, R0 (9), t0 (3)]
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
@@ -546,7 +546,7 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
-             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, region, moved):
+             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, moved):
     """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
@@ -556,8 +556,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     the margin, unless B's triangle lies wholly beyond the margin on one side of A's
     triangle's plane or along another separating axis (moving < margin it cannot cross
     it), with that separation (`_triangle_gap`); only the pairs the plain descent reaches
-    are tested; `region` (12,) receives the boxes of the B leaves reached (B frame) and of
-    the A leaves reached (A frame), whose relative motion the cache's validity check bounds. CACHE_USE: no descent; of the first
+    are tested. CACHE_USE: no descent; of the first
     `ntris_in` recorded triangle pairs (a superset of the touching ones while B moved
     < margin) those nearer than B has `moved` since are tested, in the same order, so the
     result is the same as the plain descent's.
@@ -661,16 +660,6 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                         ohA[ia, 0], ohA[ia, 1], ohA[ia, 2], ohB[ib, 0], ohB[ib, 1], ohB[ib, 2])
                 if touching:
                     nleaf += 1
-                if build:
-                    for i in range(3):
-                        ext = (abs(oaB[ib, 0, i]) * ohB[ib, 0] + abs(oaB[ib, 1, i]) * ohB[ib, 1] +
-                               abs(oaB[ib, 2, i]) * ohB[ib, 2])
-                        region[i] = min(region[i], ocB[ib, i] - ext)
-                        region[3 + i] = max(region[3 + i], ocB[ib, i] + ext)
-                        ext = (abs(oaA[ia, 0, i]) * ohA[ia, 0] + abs(oaA[ia, 1, i]) * ohA[ia, 1] +
-                               abs(oaA[ia, 2, i]) * ohA[ia, 2])
-                        region[6 + i] = min(region[6 + i], ocA[ia, i] - ext)
-                        region[9 + i] = max(region[9 + i], ocA[ia, i] + ext)
                 in_leaf = True
                 ka = sA[ia]
                 ka_end = sA[ia] + cA[ia]
@@ -844,25 +833,49 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
 
 
 @njit(cache=True)
-def _cache_mode(R, t, meta):
+def _cache_mode(A, B, R, t, meta):
     """(mode, moved): CACHE_USE if the recorded triangle pairs still cover every touching
-    one: the parts of B and A that the recording descent reached (boxes meta[14:20] in B's
-    frame, meta[20:26] in A's) moved less than the margin relative to each other since the
-    recording pose (meta[2:11] R0, meta[11:14] t0); `moved` is that motion (mm), so only
-    the recorded pairs nearer than it need a test. A point p of B moved by
-    |(R - R0) p + t - t0| in A's frame; the point of B now at y of A's box moved by
-    |(I - R0 R^T) y + R0 R^T t - t0|. Both are convex, so their largest value over a box is
-    at a corner: exact for the box (a bounding ball's |centre| + ||R - R0|| radius
-    overstates a turn about an axis near the box, the joints' case, by up to 1.4-2x). A
-    touching pair's point lies in both boxes, so the smaller bound holds: the A side's when
-    B is the larger body or turns about a point of A (a ball spinning in its socket)."""
+    one, with `moved` (mm) bounding how far any point of B that can touch A now has moved
+    relative to A since the recording pose (meta[2:11] R0, meta[11:14] t0): then a pair
+    touching now was within `moved` at the recording, so it was recorded (every pair within
+    the margin is) and is tested (only pairs nearer than `moved` are).
+    A touching point y (A's frame) lies in both meshes' root boxes, so in their
+    intersection; the point of B now at y was at R0 R^T (y - t) + t0, a displacement affine
+    in y whose norm is largest at a corner of that box (`_touch_motion`). The bound holds
+    for any meshes and poses; one over the region the recording reached does not (a lump of
+    B more than the margin away can swing in: tests/test_contact.py)."""
     margin = meta[1]
     if margin <= 0.0:
         return CACHE_OFF, 0.0
     if meta[0] < 0.0:
         return CACHE_BUILD, 0.0
-    moved = _box_motion(R, t, meta, 14)
-    # the A side: S = R0 R^T, displacement (I - S) y + S t - t0
+    moved = _touch_motion(A, B, R, t, meta)
+    if moved <= margin:
+        return CACHE_USE, moved
+    return CACHE_BUILD, 0.0
+
+
+@njit(cache=True)
+def _touch_motion(A, B, R, t, meta):
+    """Largest displacement since the recording pose of a point of B that lies, now, in
+    both meshes' root boxes (see `_cache_mode`): the corners of the intersection of A's
+    root box and B's root box, both as axis-aligned boxes in A's frame. (Descending to the
+    overlapping node pairs tightened it by < 10 % on the finger's pairs and cost 10-400 us.)"""
+    ocA, oaA, ohA = A[4], A[5], A[6]
+    ocB, oaB, ohB = B[4], B[5], B[6]
+    box = np.empty(6)
+    for i in range(3):
+        ca = ocA[0, i]
+        xa = abs(oaA[0, 0, i]) * ohA[0, 0] + abs(oaA[0, 1, i]) * ohA[0, 1] + abs(oaA[0, 2, i]) * ohA[0, 2]
+        cb = R[i, 0] * ocB[0, 0] + R[i, 1] * ocB[0, 1] + R[i, 2] * ocB[0, 2] + t[i]
+        xb = 0.0
+        for j in range(3):   # B's axis j in A's frame, component i
+            xb += abs(R[i, 0] * oaB[0, j, 0] + R[i, 1] * oaB[0, j, 1] + R[i, 2] * oaB[0, j, 2]) * ohB[0, j]
+        box[i] = max(ca - xa, cb - xb)
+        box[3 + i] = min(ca + xa, cb + xb)
+        if box[i] > box[3 + i]:
+            return 0.0      # the root boxes are apart: nothing can touch
+    # S = R0 R^T; the point of B now at y moved by (I - S) y + S t - t0
     s00 = meta[2] * R[0, 0] + meta[3] * R[0, 1] + meta[4] * R[0, 2]
     s01 = meta[2] * R[1, 0] + meta[3] * R[1, 1] + meta[4] * R[1, 2]
     s02 = meta[2] * R[2, 0] + meta[3] * R[2, 1] + meta[4] * R[2, 2]
@@ -875,30 +888,17 @@ def _cache_mode(R, t, meta):
     e0 = s00 * t[0] + s01 * t[1] + s02 * t[2] - meta[11]
     e1 = s10 * t[0] + s11 * t[1] + s12 * t[2] - meta[12]
     e2 = s20 * t[0] + s21 * t[1] + s22 * t[2] - meta[13]
-    moved = min(moved, _corner_max(1.0 - s00, -s01, -s02, -s10, 1.0 - s11, -s12, -s20, -s21, 1.0 - s22,
-                                   e0, e1, e2, meta, 20))
-    if moved <= margin:
-        return CACHE_USE, moved
-    return CACHE_BUILD, 0.0
+    return _corner_max(1.0 - s00, -s01, -s02, -s10, 1.0 - s11, -s12, -s20, -s21, 1.0 - s22, e0, e1, e2, box, 0)
 
 
 @njit(cache=True, inline="always")
-def _box_motion(R, t, meta, k):
-    """Largest |(R - R0) p + t - t0| over the box meta[k:k+3] - meta[k+3:k+6] (B frame)."""
-    return _corner_max(R[0, 0] - meta[2], R[0, 1] - meta[3], R[0, 2] - meta[4],
-                       R[1, 0] - meta[5], R[1, 1] - meta[6], R[1, 2] - meta[7],
-                       R[2, 0] - meta[8], R[2, 1] - meta[9], R[2, 2] - meta[10],
-                       t[0] - meta[11], t[1] - meta[12], t[2] - meta[13], meta, k)
-
-
-@njit(cache=True, inline="always")
-def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, meta, k):
-    """Largest |D p + e| over the corners p of the box meta[k:k+3] - meta[k+3:k+6]."""
+def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, box, k):
+    """Largest |D p + e| over the corners p of the box box[k:k+3] - box[k+3:k+6]."""
     worst = 0.0
     for corner in range(8):
-        px = meta[k + 3] if corner & 1 else meta[k]
-        py = meta[k + 4] if corner & 2 else meta[k + 1]
-        pz = meta[k + 5] if corner & 4 else meta[k + 2]
+        px = box[k + 3] if corner & 1 else box[k]
+        py = box[k + 4] if corner & 2 else box[k + 1]
+        pz = box[k + 5] if corner & 4 else box[k + 2]
         u0 = d00 * px + d01 * py + d02 * pz + e0
         u1 = d10 * px + d11 * py + d12 * pz + e1
         u2 = d20 * px + d21 * py + d22 * pz + e2
@@ -907,28 +907,16 @@ def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, meta, k
 
 
 @njit(cache=True)
-def _cache_store(A, B, R, t, nrec, region, meta):
-    """Record the pose and the regions (boxes, B's in its frame, A's in its) of the leaves
-    the recording descent reached (each mesh's root box when none was near)."""
+def _cache_store(R, t, nrec, meta):
+    """Record the pose of the recording descent (or no recording, when it overflowed)."""
     if nrec < 0:
         meta[0] = -1.0
         return
-    for side in range(2):
-        M = B if side == 0 else A
-        oc, oa, oh = M[4], M[5], M[6]
-        k = 6 * side
-        if region[k + 3] < region[k]:
-            for i in range(3):
-                ext = abs(oa[0, 0, i]) * oh[0, 0] + abs(oa[0, 1, i]) * oh[0, 1] + abs(oa[0, 2, i]) * oh[0, 2]
-                region[k + i] = oc[0, i] - ext
-                region[k + 3 + i] = oc[0, i] + ext
     meta[0] = float(nrec)
     for i in range(3):
         for j in range(3):
             meta[2 + 3 * i + j] = R[i, j]
         meta[11 + i] = t[i]
-    for i in range(12):
-        meta[14 + i] = region[i]
 
 
 def new_leaf_cache(margin=0.0, capacity=200000):
@@ -1178,17 +1166,12 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cr_pair, cr_other = wc[S_CR_PAIR], wc[S_CR_OTHER]
     cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
-    mode, moved = _cache_mode(R, t, meta)
-    region = np.empty(12)
-    region[0:3] = 1e300
-    region[3:6] = -1e300
-    region[6:9] = 1e300
-    region[9:12] = -1e300
+    mode, moved = _cache_mode(A, B, R, t, meta)
     npair, nx, ncr, nvisit, nleaf, status, nrec, ntest = _descend(
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
-        mode, leaves, int(meta[0]), meta[1], region, moved)
+        mode, leaves, int(meta[0]), meta[1], moved)
     if mode == CACHE_BUILD:
-        _cache_store(A, B, R, t, nrec, region, meta)
+        _cache_store(R, t, nrec, meta)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
