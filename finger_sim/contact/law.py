@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# changes so stale caches recompile (volume.py rev: cache validity from the root boxes, regions dropped, 20)
+# changes so stale caches recompile (volume.py rev: _corner_max without offset, 21)
 from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
 
 

@@ -888,17 +888,17 @@ def _touch_motion(A, B, R, t, meta):
     e0 = s00 * t[0] + s01 * t[1] + s02 * t[2] - meta[11]
     e1 = s10 * t[0] + s11 * t[1] + s12 * t[2] - meta[12]
     e2 = s20 * t[0] + s21 * t[1] + s22 * t[2] - meta[13]
-    return _corner_max(1.0 - s00, -s01, -s02, -s10, 1.0 - s11, -s12, -s20, -s21, 1.0 - s22, e0, e1, e2, box, 0)
+    return _corner_max(1.0 - s00, -s01, -s02, -s10, 1.0 - s11, -s12, -s20, -s21, 1.0 - s22, e0, e1, e2, box)
 
 
 @njit(cache=True, inline="always")
-def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, box, k):
-    """Largest |D p + e| over the corners p of the box box[k:k+3] - box[k+3:k+6]."""
+def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, box):
+    """Largest |D p + e| over the corners p of the box box[0:3] - box[3:6]."""
     worst = 0.0
     for corner in range(8):
-        px = box[k + 3] if corner & 1 else box[k]
-        py = box[k + 4] if corner & 2 else box[k + 1]
-        pz = box[k + 5] if corner & 4 else box[k + 2]
+        px = box[3] if corner & 1 else box[0]
+        py = box[4] if corner & 2 else box[1]
+        pz = box[5] if corner & 4 else box[2]
         u0 = d00 * px + d01 * py + d02 * pz + e0
         u1 = d10 * px + d11 * py + d12 * pz + e1
         u2 = d20 * px + d21 * py + d22 * pz + e2

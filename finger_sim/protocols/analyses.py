@@ -29,7 +29,7 @@ from ..analysis import fits
 from ..io import read_csv
 from ..spec import SpecError
 from .common import Context, interp_at, reference_at, write_summary
-from .figures import _plt, line_plot
+from .figures import _plt, _save, line_plot
 
 # MODEL.md section 7: joint thickness of the reference model (Armstrong & Chaffin X4)
 JOINT_THICKNESS_MM = {"pip": 15.8, "dip": 11.3}
@@ -233,10 +233,7 @@ def _axis_3d_plot(path, tables, labels, title, half=6.0):
     sm = plt.cm.ScalarMappable(cmap=cmap, norm=plt.Normalize(tables[0]["flexion_deg"].min(),
                                                                tables[0]["flexion_deg"].max()))
     fig.colorbar(sm, ax=ax, shrink=0.6, label="flexion (deg)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _save(plt, fig, path)
 
 
 def fha_analysis(data, joint, step_deg=1.0, order=3, folder="?"):

@@ -3,9 +3,9 @@
 Assumption: every ligament's strain is eps*/4 at the joint's resting angle and 5 eps*/4
 at its longest over the range of motion. From the lengths l_rest and l_max:
     eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
-Iteration 0 runs the params as they are without an earlier estimate (with start=estimates:
-with it, see below; rest_lengths mode range by default: the same assumption on rigidly posed bones); each further iteration runs
-the Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
+Iteration 0 runs the params as they are without an earlier estimate (rest_lengths mode
+range by default: the same assumption on rigidly posed bones), or with start=estimates from
+the loaded estimates (see below); each further iteration runs the Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
 every ligament or max_iter is reached. K stays as given. MODEL.md starts from linear
 springs; here they would be unstrained in extension, and held at PIP 70 deg they crush the
 PIP (1 mm penetration).
@@ -307,8 +307,9 @@ def protocol(ctx: Context) -> int:
     for w_ in warn:
         print("warning:", w_)
     write_summary(out, {"converged": converged, "iterations": len({h["iteration"] for h in history}),
-                        "tolerance": tol, "largest_last_change": change, "ligaments": {r["ligament"]: {k: r[k] for k in r if k != "ligament"}
-                                                        for r in rows}, "warnings": warn})
+                        "tolerance": tol, "largest_last_change": change,
+                        "ligaments": {r["ligament"]: {k: r[k] for k in r if k != "ligament"} for r in rows},
+                        "warnings": warn})
     if start == "estimates":
         print(f"estimate-ligaments: the loaded estimates are {'' if converged else 'NOT '}a fixed point "
               f"(largest relative change {change:.2e}, tolerance {tol:g})" if change is not None else

@@ -15,6 +15,13 @@ def _plt():
     return plt
 
 
+def _save(plt, fig, path):
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return Path(path)
+
+
 def line_plot(path, xs, ys, labels, xlabel, ylabel, title=None, styles=None, logy=False):
     """One figure, several (x, y) curves."""
     plt = _plt()
@@ -30,10 +37,7 @@ def line_plot(path, xs, ys, labels, xlabel, ylabel, title=None, styles=None, log
     ax.grid(True, alpha=0.3)
     if any(labels):
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _save(plt, fig, path)
 
 
 def bar_pairs(path, names, a, b, labels, xlabel, title=None):
@@ -52,10 +56,7 @@ def bar_pairs(path, names, a, b, labels, xlabel, title=None):
         ax.set_title(title)
     ax.grid(True, axis="x", alpha=0.3)
     ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _save(plt, fig, path)
 
 
 def finger_views(path, model, data, rows, titles):
@@ -81,7 +82,4 @@ def finger_views(path, model, data, rows, titles):
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x mm")
         ax.set_ylabel("y mm (dorsal)")
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return Path(path)
+    return _save(plt, fig, path)
