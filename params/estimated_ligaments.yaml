@@ -1,83 +1,83 @@
 # estimated by finger-sim --protocol estimate-ligaments (MODEL.md section 3)
-# converged: True (tol 0.001); iteration 5: largest relative change of eps* or l0: 4.70e-04 (pip_pcl_central_ulnar); 0 of 22 ligaments at or above 0.001
-# run: finger-sim run params/finger.yaml --protocol estimate-ligaments (default mesh; 6 iterations of 7 held settles, 200 s on one core)
+# converged: True (tol 0.001); iteration 5: largest relative change of eps* or l0: 5.59e-04 (dip_pcl_central_radial); 0 of 22 ligaments at or above 0.001
+# run: finger-sim run params/finger.yaml --protocol estimate-ligaments --set protocols.estimate-ligaments.write=true (default mesh; 6 iterations of 7 held settles, 119 s on one core)
 ligaments:
   pip:
     pcl_dorsal:
       ulnar:
-        eps_star: 0.2221989
-        rest_length: 5.917338
+        eps_star: 0.222203
+        rest_length: 5.917327
       radial:
-        eps_star: 0.2217334
-        rest_length: 5.916937
+        eps_star: 0.2217262
+        rest_length: 5.916948
     pcl_central:
       ulnar:
-        eps_star: 0.001473933
-        rest_length: 7.120016
+        eps_star: 0.001472679
+        rest_length: 7.120019
       radial:
-        eps_star: 0.001593873
-        rest_length: 7.091761
+        eps_star: 0.001598744
+        rest_length: 7.091757
     pcl_palmar:
       ulnar:
-        eps_star: 0.1177887
-        rest_length: 5.214781
+        eps_star: 0.1177593
+        rest_length: 5.21483
       radial:
-        eps_star: 0.1157746
-        rest_length: 5.217219
+        eps_star: 0.1157556
+        rest_length: 5.217253
     acl_dorsal:
       ulnar:
-        eps_star: 0.2503419
-        rest_length: 3.91241
+        eps_star: 0.2503002
+        rest_length: 3.912478
       radial:
-        eps_star: 0.2467211
-        rest_length: 3.9153
+        eps_star: 0.2466923
+        rest_length: 3.915346
     check_rein:
       ulnar:
-        eps_star: 0.4505759
-        rest_length: 5.061227
+        eps_star: 0.4505517
+        rest_length: 5.06124
       radial:
-        eps_star: 0.4533921
-        rest_length: 5.075527
+        eps_star: 0.4533726
+        rest_length: 5.075539
   dip:
     pcl_dorsal:
       ulnar:
-        eps_star: 0.3022536
-        rest_length: 3.922846
+        eps_star: 0.1713631
+        rest_length: 3.807827
       radial:
-        eps_star: 0.2987984
-        rest_length: 3.917117
+        eps_star: 0.1588979
+        rest_length: 3.818805
     pcl_central:
       ulnar:
-        eps_star: 0.01302875
-        rest_length: 5.262734
+        eps_star: 0.01491765
+        rest_length: 4.372654
       radial:
-        eps_star: 0.01318763
-        rest_length: 5.253732
+        eps_star: 0.01562353
+        rest_length: 4.371019
     pcl_palmar:
       ulnar:
-        eps_star: 0.04982353
-        rest_length: 4.359133
+        eps_star: 0.01604436
+        rest_length: 3.966917
       radial:
-        eps_star: 0.04946136
-        rest_length: 4.359367
+        eps_star: 0.01595528
+        rest_length: 3.966686
     acl_dorsal:
       ulnar:
-        eps_star: 0.106218
-        rest_length: 3.615477
+        eps_star: 0.03073704
+        rest_length: 4.08384
       radial:
-        eps_star: 0.1058095
-        rest_length: 3.615765
+        eps_star: 0.03072232
+        rest_length: 4.083682
     check_rein:
       ulnar:
-        eps_star: 0.3523168
-        rest_length: 1.981691
+        eps_star: 0.3557004
+        rest_length: 1.979958
       radial:
-        eps_star: 0.3523016
-        rest_length: 1.982037
+        eps_star: 0.355276
+        rest_length: 1.981194
 orl:
   ulnar:
-    eps_star: 0.0242841
-    rest_length: 39.23864
+    eps_star: 0.02440963
+    rest_length: 39.23326
   radial:
-    eps_star: 0.0239515
-    rest_length: 39.28062
+    eps_star: 0.02406202
+    rest_length: 39.27625

@@ -39,8 +39,9 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # (benchmarks/flexion.py). The counts vary by ~10 % with the initial dt (a chaotic path
 # across facet kinks): compare settings over several. retry_shrink 2 (a failed step retried at
 # dt / 2, not / 4): 6.1-6.8k evaluations over three initial dt instead of 7.1-7.3k, same curves
-# (PIP / DIP max 97.1 / 70.3 deg, FDP 120.8 N). Every protocol re-run with it (scripts/
-# all_protocols.sh): force-hold and pcl-dorsal-cut equilibria as before to 0.1 deg;
+# (PIP / DIP max 97.1 / 70.3 deg, FDP 120.8 N; measured before the DIP collaterals' origins
+# moved, geometry.yaml). Every protocol re-run with it (scripts/all_protocols.sh): force-hold
+# and pcl-dorsal-cut equilibria as before to 0.1 deg;
 # estimate-ligaments' settles keep 4 (HELD_RETRY_SHRINK in protocols/estimate.py).
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
@@ -82,14 +83,16 @@ rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
 # longer at rest than the simulated joint, which seats the middle phalanx differently; with
 # the range mode's l0 that segment never carried force in a flexion (0.115 N at rest now).
 estimates: estimated_ligaments.yaml
-# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.11, DIP
-# 14.01 deg from PIP 30.9 / DIP 13.6); the FDP starts just taut there. DIP 13.8, not 14.0:
+# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.15, DIP
+# 14.30 deg from the pose below); the FDP starts just taut there. DIP 13.8, not 14.0:
 # posed at 14.0 the DIP plate's seat overlaps the MP head by 0.02 mm at the start.
 pose: {pip: 30.1, dip: 13.8}
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s). 5 mm/s is
-# quasi-static up to PIP 90 deg: halving it moves PIP / DIP by at most 0.43-0.50 / 0.20-0.26
-# deg there (scripts/rate_check.py --to-pip 90, two initial steps); at 10 mm/s by 1.03 deg.
-# Past PIP 90, where the PIP plate is pinched, the runs differ by 1.3-1.6 deg at any rate
-# (a 1 % change of the initial step alone moves it 0.5 deg): path sensitivity, not lag.
+# quasi-static up to PIP 90 deg but for one snap: halving it moves PIP / DIP by at most 0.40 /
+# 0.19 deg there (scripts/rate_check.py --to-pip 90) outside 7.6-8.0 mm of pull, where the DIP
+# plate snaps over the MP head (DIP 59.4 -> 62.7 deg in 0.2 mm). The snap comes a little
+# earlier the slower the pull, so there the runs differ by up to 2.3 deg (5 vs 2.5 mm/s) and
+# 2.7 deg (2.5 vs 1.25): a fold of the equilibrium path, not a lag a slower pull removes. Past
+# PIP 90, where the PIP plate is pinched, runs differ by 1.3-1.6 deg at any rate.
 drive: {ramp: {rate: 5.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start

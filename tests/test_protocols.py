@@ -1,5 +1,6 @@
 """Finger protocols end to end on a coarse mesh (the `coarse` fixture of conftest.py):
-flexion (columns, figures, seating, when a full flexion stops), the ORL's coupling and rest.
+flexion (columns, figures, seating, when a full flexion stops), the ORL's coupling (with the
+ORL cut the DIP flexes first) and rest.
 The mechanostat estimate is in test_estimate.py, force-hold in test_force_hold.py."""
 from __future__ import annotations
 
@@ -25,7 +26,11 @@ def flexion_runs(coarse, tmp_path_factory):
     code = main(["run", PARAMS, "--protocol", "flexion", "--out", str(out / "orl"),
                  "--set", f"meshes={coarse}", *SHORT])
     assert code == 0
-    return {"orl": out / "orl"}
+    code = main(["run", PARAMS, "--protocol", "flexion", "--out", str(out / "no_orl"),
+                 "--set", f"meshes={coarse}", "--set", "orl.ulnar.enabled=false", "--set", "orl.radial.enabled=false",
+                 *SHORT])
+    assert code == 0
+    return {"orl": out / "orl", "no_orl": out / "no_orl"}
 
 
 def test_flexion_writes_every_column_figure_and_summary(flexion_runs):
@@ -75,6 +80,25 @@ def test_orl_lengthens_with_dip_and_shortens_with_pip_flexion():
     for side in ("ulnar", "radial"):
         assert dip[side] > ext[side] + 0.3
         assert pip[side] < ext[side] - 0.3
+
+
+def test_without_the_orl_the_dip_flexes_first(flexion_runs):
+    """MODEL.md section 4: without the ORL, pulling the FDP flexes the DIP before the PIP
+    moves; the ORL couples the joints (a taut ORL resists the DIP and pulls the PIP). After
+    the same 2 mm of pull from rest, with the ORL cut the DIP has gained over 5x the PIP's
+    angle (coarse mesh: 15.5 against 0.8 deg), and with it the PIP has gained more and the DIP
+    less (3.3 and 10.4 deg). Before the DIP collaterals' origins moved near the DIP axis
+    (params/geometry.yaml) the ORL was slack there: on and off differed by about 1 deg and
+    the DIP gained 2.6x the PIP's angle."""
+    gain = {}
+    for k, d in flexion_runs.items():
+        data = read_csv(d / "timeseries.csv")
+        assert data["excursion_mm"][-1] == pytest.approx(2.0, abs=1e-3)
+        gain[k] = {j: data[f"{j}_flexion_deg"][-1] - data[f"{j}_flexion_deg"][0] for j in ("pip", "dip")}
+    off, on = gain["no_orl"], gain["orl"]
+    assert off["dip"] > 5.0 * max(off["pip"], 0.0) and off["dip"] > 8.0, off
+    assert on["pip"] > off["pip"] + 1.5, (on, off)
+    assert on["dip"] < off["dip"] - 3.0, (on, off)
 
 
 def test_rest_protocol(coarse, tmp_path):
@@ -167,7 +191,7 @@ def test_joint_moments_of_a_recorded_pull(flexion_runs, tmp_path):
     flexes both joints; the summary ranks the resisting structures at the asked angles."""
     d = flexion_runs["orl"]
     assert main(["run", PARAMS, "--protocol", "joint-moments", "--from", str(d), "--out", str(tmp_path),
-                 "--set", "protocols.joint-moments.angles=[33, 35]", "-q"]) == 0
+                 "--set", "protocols.joint-moments.angles=[31, 32]", "-q"]) == 0
     m = read_csv(tmp_path / "joint_moments.csv")
     run = read_csv(d / "timeseries.csv")
     s = json.loads((tmp_path / "summary.json").read_text())
@@ -182,7 +206,7 @@ def test_joint_moments_of_a_recorded_pull(flexion_runs, tmp_path):
         total = sum(m[f"{st}_{j}_moment_Nmm"] for st in s["structures"])
         assert np.allclose(total, m[f"net_{j}_moment_Nmm"], atol=1e-6)
         assert np.all(m[f"fdp_{j}_moment_Nmm"][taut] > 0.0) and np.all(m[f"fdp_{j}_moment_Nmm"][slack] == 0.0)
-    at = s["pip"]["at_35_deg"]
+    at = s["pip"]["at_32_deg"]
     resisting = at["largest_resisting"]
     assert resisting and all(r["moment_Nmm"] < 0.0 for r in resisting)
     assert [r["moment_Nmm"] for r in resisting] == sorted(r["moment_Nmm"] for r in resisting)
