@@ -14,4 +14,4 @@ landmarks:
   normal_point: [-1.9128, -0.8732, 0.0]
   normal_dir: [0.1736, 0.9848, 0.0]
   joint_axis_center: [-1.1518, 3.4424, 0.0]
-measures: {volume_mm3: 50.5238, length_x: 4.7988, triangles: 660}
+measures: {volume_mm3: 50.5236, length_x: 4.7989, triangles: 638}

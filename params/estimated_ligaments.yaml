@@ -1,83 +1,83 @@
 # estimated by finger-sim --protocol estimate-ligaments (MODEL.md section 3)
-# converged: True (tol 0.001); iteration 5: largest relative change of eps* or l0: 5.59e-04 (dip_pcl_central_radial); 0 of 22 ligaments at or above 0.001
-# run: finger-sim run params/finger.yaml --protocol estimate-ligaments --set protocols.estimate-ligaments.write=true (default mesh; 6 iterations of 7 held settles, 119 s on one core)
+# converged: True (tol 0.001); iteration 6: largest relative change of eps* or l0: 4.95e-04 (pip_pcl_central_radial); 0 of 22 ligaments at or above 0.001
+# run: finger-sim run params/finger.yaml --protocol estimate-ligaments --set protocols.estimate-ligaments.write=true (default mesh; 7 iterations of 7 held settles, 295 s on one core)
 ligaments:
   pip:
     pcl_dorsal:
       ulnar:
-        eps_star: 0.222203
-        rest_length: 5.917327
+        eps_star: 0.2222045
+        rest_length: 5.917326
       radial:
-        eps_star: 0.2217262
-        rest_length: 5.916948
+        eps_star: 0.2217314
+        rest_length: 5.916936
     pcl_central:
       ulnar:
-        eps_star: 0.001472679
+        eps_star: 0.001473746
         rest_length: 7.120019
       radial:
-        eps_star: 0.001598744
-        rest_length: 7.091757
+        eps_star: 0.001598622
+        rest_length: 7.091751
     pcl_palmar:
       ulnar:
-        eps_star: 0.1177593
-        rest_length: 5.21483
+        eps_star: 0.117736
+        rest_length: 5.214862
       radial:
-        eps_star: 0.1157556
-        rest_length: 5.217253
+        eps_star: 0.1157819
+        rest_length: 5.217215
     acl_dorsal:
       ulnar:
-        eps_star: 0.2503002
-        rest_length: 3.912478
+        eps_star: 0.2502733
+        rest_length: 3.912507
       radial:
-        eps_star: 0.2466923
-        rest_length: 3.915346
+        eps_star: 0.2467196
+        rest_length: 3.915316
     check_rein:
       ulnar:
-        eps_star: 0.4505517
-        rest_length: 5.06124
+        eps_star: 0.45054
+        rest_length: 5.061245
       radial:
-        eps_star: 0.4533726
-        rest_length: 5.075539
+        eps_star: 0.4533943
+        rest_length: 5.075508
   dip:
     pcl_dorsal:
       ulnar:
-        eps_star: 0.1713631
-        rest_length: 3.807827
+        eps_star: 0.171641
+        rest_length: 3.807549
       radial:
-        eps_star: 0.1588979
-        rest_length: 3.818805
+        eps_star: 0.1591801
+        rest_length: 3.818546
     pcl_central:
       ulnar:
-        eps_star: 0.01491765
-        rest_length: 4.372654
+        eps_star: 0.01489716
+        rest_length: 4.372716
       radial:
-        eps_star: 0.01562353
-        rest_length: 4.371019
+        eps_star: 0.01559803
+        rest_length: 4.371057
     pcl_palmar:
       ulnar:
-        eps_star: 0.01604436
-        rest_length: 3.966917
+        eps_star: 0.0155848
+        rest_length: 3.96752
       radial:
-        eps_star: 0.01595528
-        rest_length: 3.966686
+        eps_star: 0.01603715
+        rest_length: 3.96659
     acl_dorsal:
       ulnar:
-        eps_star: 0.03073704
-        rest_length: 4.08384
+        eps_star: 0.03032079
+        rest_length: 4.08446
       radial:
-        eps_star: 0.03072232
-        rest_length: 4.083682
+        eps_star: 0.03073544
+        rest_length: 4.083649
     check_rein:
       ulnar:
-        eps_star: 0.3557004
-        rest_length: 1.979958
+        eps_star: 0.3555307
+        rest_length: 1.980176
       radial:
-        eps_star: 0.355276
-        rest_length: 1.981194
+        eps_star: 0.3548854
+        rest_length: 1.981213
 orl:
   ulnar:
-    eps_star: 0.02440963
+    eps_star: 0.02439999
     rest_length: 39.23326
   radial:
-    eps_star: 0.02406202
-    rest_length: 39.27625
+    eps_star: 0.02407193
+    rest_length: 39.27614

@@ -83,16 +83,16 @@ rest_lengths: {mode: range, pip: 30, dip: 15, range: {pip: 100, dip: 80}}
 # longer at rest than the simulated joint, which seats the middle phalanx differently; with
 # the range mode's l0 that segment never carried force in a flexion (0.115 N at rest now).
 estimates: estimated_ligaments.yaml
-# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.15, DIP
-# 14.30 deg from the pose below); the FDP starts just taut there. DIP 13.8, not 14.0:
+# Runs start at the unloaded finger's rest (`--protocol rest` on this model: PIP 30.14, DIP
+# 14.29 deg from the pose below); the FDP starts just taut there. DIP 13.8, not 14.0:
 # posed at 14.0 the DIP plate's seat overlaps the MP head by 0.02 mm at the start.
 pose: {pip: 30.1, dip: 13.8}
 # flexion: the FDP slider pulled proximally by a displacement ramp (mm, mm/s). 5 mm/s is
-# quasi-static up to PIP 90 deg but for one snap: halving it moves PIP / DIP by at most 0.40 /
-# 0.19 deg there (scripts/rate_check.py --to-pip 90) outside 7.6-8.0 mm of pull, where the DIP
-# plate snaps over the MP head (DIP 59.4 -> 62.7 deg in 0.2 mm). The snap comes a little
-# earlier the slower the pull, so there the runs differ by up to 2.3 deg (5 vs 2.5 mm/s) and
-# 2.7 deg (2.5 vs 1.25): a fold of the equilibrium path, not a lag a slower pull removes. Past
-# PIP 90, where the PIP plate is pinched, runs differ by 1.3-1.6 deg at any rate.
+# quasi-static up to full flexion (PIP 90 deg, DIP 62.6, 11.5 mm of pull): halving it moves
+# PIP / DIP by at most 0.46 / 0.24 deg there, quartering it by 0.52 / 0.27 (scripts/
+# rate_check.py --to-pip 90); a 10 % change of the initial step by 0.06 / 0.05. Past PIP 92
+# the pull (40-85 N) crushes the pinched PIP plate and the PIP advances in stick-slip steps of
+# about 1 deg that fall differently at each rate (1.4 / 1.6 deg; 0.4-0.5 deg with the initial
+# step changed 10 %).
 drive: {ramp: {rate: 5.0, end: 20.0, start_time: 0.1}}
 load_ramp_s: 0.05       # s over which the plate forces are applied at the start
