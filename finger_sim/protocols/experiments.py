@@ -155,12 +155,16 @@ def pcl_dorsal_cut(ctx: Context) -> int:
 def orl_sweep(ctx: Context) -> int:
     """ORL stiffness K/K0 in {0, 0.25, 0.5, 1, 2, 4}, a flexion each: DIP-PIP curves, the
     slope of the linear region (options slope_range, default PIP 20-60 deg) vs K/K0, FDP
-    force vs PIP with and without the ORL. (`finger-sim sweep examples/orl_sweep.yaml`
-    runs the same variants in parallel.)"""
+    force vs PIP with and without the ORL, and the DIP angle once the PIP has flexed
+    `lead_deg` (5) from its start: how far the DIP runs ahead (MODEL.md section 4: without
+    the ORL the DIP flexes before the PIP moves). Where the DIP leads, the DIP-PIP curve
+    rises steeply and then flattens, so the linear slope alone says little.
+    (`finger-sim sweep examples/orl_sweep.yaml` runs the same variants in parallel.)"""
     from ..analysis.fits import linear_slope_over
     opts = ctx.protocol_options("orl-sweep")
     scales = [float(x) for x in opts.get("scales", [0, 0.25, 0.5, 1, 2, 4])]
     lo, hi = opts.get("slope_range", [20.0, 60.0])
+    lead = float(opts.get("lead_deg", 5.0))
     runs, rows, code = {}, [], 0
     for sc in scales:
         p = copy.deepcopy(ctx.params)
@@ -175,8 +179,11 @@ def orl_sweep(ctx: Context) -> int:
         except Exception:
             slope = float("nan")
         rows.append({"orl_scale": sc, "dip_pip_slope": slope, "pip_max_deg": float(np.max(pip)),
-                     "dip_max_deg": float(np.max(dip)), "dip_at_pip_30_deg": interp_at(pip, dip, 30.0)})
-        print(f"ORL x{sc:g}: DIP/PIP slope over PIP {lo}-{hi} deg {slope:.3f}")
+                     "dip_max_deg": float(np.max(dip)), "dip_at_pip_30_deg": interp_at(pip, dip, 30.0),
+                     f"dip_at_pip_start_plus_{lead:g}_deg": interp_at(pip, dip, pip[0] + lead)})
+        led = rows[-1][f"dip_at_pip_start_plus_{lead:g}_deg"]
+        print(f"ORL x{sc:g}: DIP/PIP slope over PIP {lo}-{hi} deg {slope:.3f}; DIP {led:.1f} deg once"
+              f" the PIP has flexed {lead:g} deg (from {dip[0]:.1f})")
     write_rows(ctx.out / "orl_sweep.csv", rows)
     line_plot(ctx.out / "orl_dip_vs_pip.png", [runs[s]["pip_flexion_deg"] for s in scales],
               [runs[s]["dip_flexion_deg"] for s in scales], [f"K/K0 = {s:g}" for s in scales],
