@@ -86,10 +86,10 @@ def test_without_the_orl_the_dip_flexes_first(flexion_runs):
     """MODEL.md section 4: without the ORL, pulling the FDP flexes the DIP before the PIP
     moves; the ORL couples the joints (a taut ORL resists the DIP and pulls the PIP). After
     the same 2 mm of pull from rest, with the ORL cut the DIP has gained over 5x the PIP's
-    angle (coarse mesh: 15.5 against 0.8 deg), and with it the PIP has gained more and the DIP
-    less (3.3 and 10.4 deg). Before the DIP collaterals' origins moved near the DIP axis
-    (params/geometry.yaml) the ORL was slack there: on and off differed by about 1 deg and
-    the DIP gained 2.6x the PIP's angle."""
+    angle (coarse mesh: 15.0 against 0.2 deg), and with it the PIP has gained more and the DIP
+    less (3.3 and 10.5 deg). Before the DIP collaterals' origins moved near the DIP axis
+    (params/geometry.yaml) this failed: with the ORL cut the DIP gained 9.5 deg to the PIP's
+    3.9, and on the default mesh the ORL was slack, on and off within about 1 deg."""
     gain = {}
     for k, d in flexion_runs.items():
         data = read_csv(d / "timeseries.csv")
