@@ -249,6 +249,21 @@ def _contact_mesh(path):
     return _CONTACT_MESHES[key]
 
 
+def _model_contact_mesh(body):
+    """(ContactMesh, COM offset) of a body as compile.py builds it: the same loader, a free
+    body's vertices about its COM (a fixed one's as they are). Cached per file."""
+    import numpy as np
+    from ..compile import load_mesh
+    from ..contact.geometry import ContactMesh
+    key = (str(body["mesh"].get("file")), bool(body.get("fixed")))
+    if key not in _MODEL_MESHES:
+        tm = load_mesh(body["mesh"], "seat")
+        c = np.zeros(3) if body.get("fixed") else np.array(tm.center_mass, float)
+        _MODEL_MESHES[key] = (ContactMesh(tm.vertices - c, tm.faces, name=key[0]), c)
+    return _MODEL_MESHES[key]
+
+
+_MODEL_MESHES: dict = {}
 _SEATS: dict = {}      # seated plate transforms, per geometry and pose (see _pose_transforms)
 K_SEAT = 300          # half-degrees: a plate hangs up to ~150 deg back from its bone in deep flexion
 
@@ -284,36 +299,50 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
     def overlap(k):
         return (head ^ body.transform(turned(k)[2])).volume()
 
-    def grazing(k):
-        """The contact kernel finds surface crossings where CSG finds no volume: the plate's
-        conforming face lies on the head (deep flexion). Its inside flood can leak there."""
-        from ..contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
+    def kernel(k):
+        """(surface crossings found, inside flood leaked) by the contact kernel at k, on the
+        meshes as the model holds them (same loader, free bodies about their COM: at a grazing
+        pose the verdict depends on vertex order and rounding). It finds crossings where CSG
+        finds no volume when the plate's conforming face lies on the head (deep flexion), and
+        its inside flood can leak there."""
+        from ..contact.volume import MAX_PIECES, PIECE_COLS, STATUS_DEEP, new_leaf_cache, overlap_pieces
         Rk, tk, _ = turned(k)
         Rh, th = T[head_body]
-        pa = _contact_mesh(bodies[plate]["mesh"]["file"])
-        pb = _contact_mesh(bodies[head_body]["mesh"]["file"])
-        ta = origin(plate, Rk, tk)
-        tb = origin(head_body, Rh, th)
+        (pa, ca), (pb, cb) = _model_contact_mesh(bodies[plate]), _model_contact_mesh(bodies[head_body])
+        ta = origin(plate, Rk, tk) + Rk @ ca
+        tb = origin(head_body, Rh, th) + Rh @ cb
         diag = np.zeros(8, np.int64)
-        overlap_pieces(pa.arrays(), pb.arrays(), np.ascontiguousarray(Rk.T @ Rh),
-                       np.ascontiguousarray(Rk.T @ (tb - ta)), 16, np.zeros((MAX_PIECES, PIECE_COLS)),
-                       diag, 0, *new_leaf_cache())
-        return diag[2] > 0
+        _, status = overlap_pieces(pa.arrays(), pb.arrays(), np.ascontiguousarray(Rk.T @ Rh),
+                                   np.ascontiguousarray(Rk.T @ (tb - ta)), 16, np.zeros((MAX_PIECES, PIECE_COLS)),
+                                   diag, 0, *new_leaf_cache())
+        return diag[2] > 0, status == STATUS_DEEP
 
     def seat(j):
         """The first clear half-degree j; a grazing seat is pressed into the head instead, by
         the fraction of the last half-degree that gives an overlap of 1e-4 to 1e-3 mm^3 (a
-        few um deep), which the contact resolves in its first steps."""
-        if j == 0 or not grazing(j):
+        few um deep), which the contact resolves in its first steps. Where the kernel's flood
+        leaks at that pressed seat (on some triangulations; the run would stop at t = 0), the
+        clear seat j, or the first half-degree beyond it where the flood holds."""
+        if j == 0:
+            return turned(j)[:2]
+        crossing, leaked = kernel(j)
+        if not crossing:
             return turned(j)[:2]
         lo, hi = j - 1.0, float(j)              # overlap at lo, clear at hi
         for _ in range(30):
             mid = 0.5 * (lo + hi)
             v = overlap(mid)
             if 1e-4 <= v <= 1e-3:
-                return turned(mid)[:2]
+                break
             lo, hi = (mid, hi) if v > 1e-3 else (lo, mid)
-        return turned(lo)[:2]
+        else:
+            mid = lo
+        if not kernel(mid)[1]:
+            return turned(mid)[:2]
+        for k in range(j, min(j + 20, K_SEAT) + 1):
+            if not kernel(k)[1]:
+                return turned(k)[:2]
+        return turned(mid)[:2]
 
     # 2-deg steps to the first clear angle, then the first clear half-degree before it;
     # beyond the joint's range no angle clears: the least overlap then
