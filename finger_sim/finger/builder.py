@@ -235,35 +235,21 @@ def _solid(path):
     return _SOLIDS[key]
 
 
-_CONTACT_MESHES: dict = {}
-
-
-def _contact_mesh(path):
-    """ContactMesh of a mesh file, built once per path and process."""
-    import trimesh
-    from ..contact.geometry import ContactMesh
-    key = str(path)
-    if key not in _CONTACT_MESHES:
-        m = trimesh.load(path)
-        _CONTACT_MESHES[key] = ContactMesh(m.vertices, m.faces, name=key)
-    return _CONTACT_MESHES[key]
-
-
 def _model_contact_mesh(body):
     """(ContactMesh, COM offset) of a body as compile.py builds it: the same loader, a free
-    body's vertices about its COM (a fixed one's as they are). Cached per file."""
+    body's vertices about its COM (a fixed one's as they are). Cached per mesh entry."""
     import numpy as np
     from ..compile import load_mesh
     from ..contact.geometry import ContactMesh
-    key = (str(body["mesh"].get("file")), bool(body.get("fixed")))
+    key = (repr(sorted(body["mesh"].items())), bool(body.get("fixed")))
     if key not in _MODEL_MESHES:
         tm = load_mesh(body["mesh"], "seat")
         c = np.zeros(3) if body.get("fixed") else np.array(tm.center_mass, float)
-        _MODEL_MESHES[key] = (ContactMesh(tm.vertices - c, tm.faces, name=key[0]), c)
+        _MODEL_MESHES[key] = (ContactMesh(tm.vertices - c, tm.faces, name=str(body["mesh"].get("file"))), c)
     return _MODEL_MESHES[key]
 
 
-_MODEL_MESHES: dict = {}
+_MODEL_MESHES: dict = {}    # (ContactMesh, COM offset) per mesh entry, see _model_contact_mesh
 _SEATS: dict = {}      # seated plate transforms, per geometry and pose (see _pose_transforms)
 K_SEAT = 300          # half-degrees: a plate hangs up to ~150 deg back from its bone in deep flexion
 
@@ -325,8 +311,7 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
         clear seat j, or the first half-degree beyond it where the flood holds."""
         if j == 0:
             return turned(j)[:2]
-        crossing, leaked = kernel(j)
-        if not crossing:
+        if not kernel(j)[0]:
             return turned(j)[:2]
         lo, hi = j - 1.0, float(j)              # overlap at lo, clear at hi
         for _ in range(30):
