@@ -153,8 +153,9 @@ mp:
     # PCL origins on a 0.5 mm crescent inside the concavity, near the DIP axis, so the DIP
     # collaterals are close to isometric. Calibrated [CHOICE] to MODEL.md sec. 4: with the ORL
     # cut, the FDP flexes the DIP before the PIP. ORL-off PIP / DIP (deg) at 4.5 mm of pull, each
-    # radius re-estimated: 1.5 -> 43.7 / 36.9 (the ORL changed nothing), 1.0 -> 40.4 / 42.1,
-    # 0.7 -> 37.2 / 47.5, 0.5 -> 34.8 / 51.7; with the ORL at 0.5: 41.1 / 41.6.
+    # radius re-estimated (1.5, 1.0, 0.7 on the older DIP plate mesh): 1.5 -> 43.7 / 36.9 (the
+    # ORL changed nothing), 1.0 -> 40.4 / 42.1, 0.7 -> 37.2 / 47.5, 0.5 -> 34.8 / 51.7; with the
+    # ORL at 0.5: 41.1 / 41.6.
     ligament_arc_radius: 0.5
 
 dp:

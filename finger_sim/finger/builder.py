@@ -325,8 +325,11 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
         if not kernel(mid)[1]:
             return turned(mid)[:2]
         for k in range(j, min(j + 20, K_SEAT) + 1):
-            if not kernel(k)[1]:
+            if overlap(k) <= 1e-6 and not kernel(k)[1]:
                 return turned(k)[:2]
+        import warnings
+        warnings.warn(f"{plate}: no seat within 10 deg past the first clear angle where the contact "
+                      "kernel's inside flood holds; the run will likely stop at t = 0", stacklevel=2)
         return turned(mid)[:2]
 
     # 2-deg steps to the first clear angle, then the first clear half-degree before it;
