@@ -38,6 +38,14 @@ def primitive_mesh(m: dict) -> trimesh.Trimesh:
     raise ValueError(prim)
 
 
+def body_contact_mesh(tm: trimesh.Trimesh, fixed: bool, name: str):
+    """(ContactMesh, c): a body's mesh as the model holds it, in the body frame. A free body's
+    frame is at its COM c (the mesh file's frame moved there), a fixed body's is the file's
+    (c = 0). The builder's plate seat checks contact on exactly these meshes."""
+    c = np.zeros(3) if fixed else np.array(tm.center_mass, float)
+    return ContactMesh(tm.vertices - c, tm.faces, name=name), c
+
+
 def load_mesh(m: dict, where: str) -> trimesh.Trimesh:
     if "file" in m:
         from .geometry.scan import load_bone_mesh
@@ -81,11 +89,10 @@ def compile_scene(spec: dict, meta: dict | None = None) -> Model:
         if not tm.is_watertight:
             raise SpecError([f"bodies.{name}.mesh: mesh is not watertight; contact needs closed meshes"])
         vol = float(tm.volume)
+        cmesh, c_local = body_contact_mesh(tm, b["fixed"], name)
         if b["fixed"]:
-            c_local = np.zeros(3)
             m_, I_ = 0.0, np.zeros((3, 3))
         else:
-            c_local = np.array(tm.center_mass, float)
             if b.get("density") is not None:
                 rho = units.density_from_g_cm3(b["density"])
             else:
@@ -101,7 +108,7 @@ def compile_scene(spec: dict, meta: dict | None = None) -> Model:
         com.append(c_local)
         free.append(0 if b["fixed"] else 1)
         mesh_idx.append(len(meshes))
-        meshes.append(ContactMesh(tm.vertices - c_local, tm.faces, name=name))
+        meshes.append(cmesh)
         mesh_user.append(tm)
         x0.append(origin + R @ c_local)
         q0.append(q)

@@ -22,7 +22,7 @@ from .contact.law import damping_ramp
 from .contact.volume import MAX_PIECES, PIECE_COLS
 from .forces.ligament import ligament_tension
 from .forces.spring import spring_tension
-from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
+from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat, skew
 
 FD_STEP = 2e-4   # mm, finite-difference step of the contact stiffness at the farthest point
 
@@ -42,9 +42,7 @@ def _second_body_columns(K, w0, c1, c2, r):
     D1t = K[:, c1:c1 + 3].copy()   # -dW/dd1_trans
     D1r = K[:, c1 + 3:c1 + 6]      # -dW/dd1_rot
     K[:, c2:c2 + 3] = -D1t
-    # e_k x a is column k of -[a]x; the columns of [a]x, written out (np.cross on 3-vectors
-    # in this loop cost ~0.5 ms a call)
-    skew = lambda a: np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+    # e_k x a is column k of -[a]x (np.cross on 3-vectors in this loop cost ~0.5 ms a call)
     turn = np.zeros((K.shape[0], 3))          # column k: e_k x (each force and torque of W0)
     for c in (c1, c2):
         turn[c:c + 3] = -skew(w0[c:c + 3])

@@ -25,7 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from .jacobian import body_radius, contact_stiffness
-from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
+from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat, skew
 from .simulate import Simulation, SimulationDiverged
 
 
@@ -36,7 +36,7 @@ STALL = 10.0    # a stalled solve is accepted within STALL x the tolerances
 def _se3_v(th):
     """V(theta) of the SE(3) exponential: translation of the origin = V v."""
     phi2 = float(th @ th)
-    Kx = np.array([[0.0, -th[2], th[1]], [th[2], 0.0, -th[0]], [-th[1], th[0], 0.0]])
+    Kx = skew(th)
     if phi2 < 1e-8:
         a, b = 0.5 - phi2 / 24.0, 1.0 / 6.0 - phi2 / 120.0
     else:

@@ -63,6 +63,11 @@ def quat_normalize(q):
     return q / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
 
 
+def skew(a) -> np.ndarray:
+    """[a]x, the matrix of a x . (plain numpy): skew(a) @ b == a x b."""
+    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+
+
 def quat_from_mat(R: np.ndarray) -> np.ndarray:
     """Rotation matrix -> unit quaternion (w >= 0), plain numpy."""
     from scipy.spatial.transform import Rotation

@@ -236,16 +236,13 @@ def _solid(path):
 
 
 def _model_contact_mesh(body):
-    """(ContactMesh, COM offset) of a body as compile.py builds it: the same loader, a free
-    body's vertices about its COM (a fixed one's as they are). Cached per mesh entry."""
-    import numpy as np
-    from ..compile import load_mesh
-    from ..contact.geometry import ContactMesh
+    """(ContactMesh, body-frame origin in the file's frame) of a body as the compiled model
+    holds it (compile.body_contact_mesh). Cached per mesh entry."""
+    from ..compile import body_contact_mesh, load_mesh
     key = (repr(sorted(body["mesh"].items())), bool(body.get("fixed")))
     if key not in _MODEL_MESHES:
-        tm = load_mesh(body["mesh"], "seat")
-        c = np.zeros(3) if body.get("fixed") else np.array(tm.center_mass, float)
-        _MODEL_MESHES[key] = (ContactMesh(tm.vertices - c, tm.faces, name=str(body["mesh"].get("file"))), c)
+        _MODEL_MESHES[key] = body_contact_mesh(load_mesh(body["mesh"], "seat"), bool(body.get("fixed")),
+                                               str(body["mesh"].get("file")))
     return _MODEL_MESHES[key]
 
 
@@ -309,9 +306,7 @@ def _seat_plate(bodies, hinge, plate, head_body, T):
         few um deep), which the contact resolves in its first steps. Where the kernel's flood
         leaks at that pressed seat (on some triangulations; the run would stop at t = 0), the
         clear seat j, or the first half-degree beyond it where the flood holds."""
-        if j == 0:
-            return turned(j)[:2]
-        if not kernel(j)[0]:
+        if j == 0 or not kernel(j)[0]:
             return turned(j)[:2]
         lo, hi = j - 1.0, float(j)              # overlap at lo, clear at hi
         for _ in range(30):

@@ -5,8 +5,9 @@ at its longest over the range of motion. From the lengths l_rest and l_max:
     eps* = 4 (l_max - l_rest) / (5 l_rest - l_max),     l0 = 4 l_rest / (eps* + 4)
 Iteration 0 runs the params as they are without an earlier estimate (rest_lengths mode
 range by default: the same assumption on rigidly posed bones), or with start=estimates from
-the loaded estimates (see below); each further iteration runs the Decraemer law at the new (eps*, l0), until both change by < tol (1e-3) relative for
-every ligament or max_iter is reached. K stays as given. MODEL.md starts from linear
+the loaded estimates (see below); each further iteration runs the Decraemer law at the new
+(eps*, l0), until both change by < tol (1e-3) relative for every ligament or max_iter is
+reached. K stays as given. MODEL.md starts from linear
 springs; here they would be unstrained in extension, and held at PIP 70 deg they crush the
 PIP (1 mm penetration).
 Each iteration measures the lengths on the simulated (seated) bones, never on rigidly
