@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# changes so stale caches recompile (volume.py rev: _corner_max without offset, 21)
+# changes so stale caches recompile (volume.py rev: per-piece local ranges, 25)
 from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
 
 

@@ -949,7 +949,7 @@ def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
     acc[pc, 6] += 0.5 * (ex * fy - ey * fx)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, table, order, cr_s, cr_exit,
                        cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o):
     """The parts of triangle `tri`'s edges inside the other solid, as cones of the fan
@@ -1357,6 +1357,13 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                         vb[k, i] = R[i, 0] * x + R[i, 1] * y + R[i, 2] * z + t[i]
                     vb_stamp[k] = genB
     diag[6] = nloc
+    # the local triangles are sorted by (piece, mesh, triangle): those of piece pc on mesh
+    # side are loc_tri[seg[2 pc + side]:seg[2 pc + side + 1]]
+    seg = np.zeros(2 * npiece + 1, np.int64)
+    for it in range(nloc):
+        seg[2 * piece[it] + loc_mesh[it] + 1] += 1
+    for k in range(2 * npiece):
+        seg[k + 1] += seg[k]
     # --- 4. per piece: volume, centroid, normal; exact (grid_n <= 0) or column integration
     exact = grid_n <= 0
     if exact:
@@ -1559,13 +1566,14 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
             TR = trA if side == 0 else trB
             seed = -1
             dmin = 1e300
-            for it in range(nloc):
-                if piece[it] == pc and loc_mesh[it] == side:
-                    i0 = F[loc_tri[it], 0]
-                    d = (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2
-                    if d < dmin:
-                        dmin = d
-                        seed = it
+            lo = seg[2 * pc + side]
+            hi = seg[2 * pc + side + 1]
+            for it in range(lo, hi):
+                i0 = F[loc_tri[it], 0]
+                d = (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2
+                if d < dmin:
+                    dmin = d
+                    seed = it
             if seed < 0:
                 continue
             tri = loc_tri[seed]
@@ -1576,9 +1584,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                               (wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1] - cy) ** 2 +
                               (wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2] - cz) ** 2) * (1.0 + 1e-12) + 1e-12
             best = 1e300
-            for it in range(nloc):
-                if piece[it] != pc or loc_mesh[it] != side:
-                    continue
+            for it in range(lo, hi):
                 tri = loc_tri[it]
                 i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
                 lim = reach + TR[tri]
