@@ -166,7 +166,8 @@ class Integrator:
             K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
                         - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
             K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth,
-                                     caches=self.caches)
+                                     caches=self.caches, pieces=self.ev.pair_pieces,
+                                     npieces=self.ev.pair_npieces)
             self.n_contact_fd += 1
             self._Kc, self._Kc_age = K_fd - K_normal, 0
         self._Kc_age += 1

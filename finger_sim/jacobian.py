@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .contact.law import damping_ramp
+from .contact.law import damping_ramp, static_pair_loads
 from .contact.volume import MAX_PIECES, PIECE_COLS
 from .forces.ligament import ligament_tension
 from .forces.spring import spring_tension
@@ -52,7 +52,8 @@ def _second_body_columns(K, w0, c1, c2, r):
         K[:, c2 + 3 + k] = -turn[:, k] - D1t @ er[:, k] - D1r[:, k]
 
 
-def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False):
+def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False,
+                      pieces=None, npieces=None):
     """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
     finite differences of each pair alone (6 per free body of the pair), d = (COM
     translation mm, world rotation vector rad) per free body. Unlike the normal-only analytic
@@ -61,7 +62,10 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
     mm at the body's farthest point, spans the facet-scale kinks of the force: a secant.
     `depth` (per pair, mm) skips pairs that are apart. A pair of two free bodies is
     differenced on its first body only and the second's columns follow from the loads'
-    dependence on the relative pose alone (_second_body_columns); full=True differences both."""
+    dependence on the relative pose alone (_second_body_columns); full=True differences both.
+    pieces, npieces: the pairs' pieces as an evaluation at exactly (x, q) reported them
+    (Evaluation.pair_pieces, pair_npieces); the loads at the pose itself then come from
+    them (law.static_pair_loads, the same numbers) instead of one more overlap per pair."""
     from .dynamics import pair_loads
     m = model
     K = np.zeros((ndof, ndof))
@@ -84,7 +88,17 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
                     w[col[b] + 3:col[b] + 6] = tau[b]
             return w
 
-        w0 = wrench(x, rot)
+        if pieces is not None:
+            f0 = np.zeros_like(x)
+            tau0 = np.zeros_like(x)
+            static_pair_loads(pieces[p], int(npieces[p]), i1, i2, m.pair_k[p], m.pair_e[p], x, f0, tau0)
+            w0 = np.zeros(ndof)
+            for b in (i1, i2):
+                if col[b] >= 0:
+                    w0[col[b]:col[b] + 3] = f0[b]
+                    w0[col[b] + 3:col[b] + 6] = tau0[b]
+        else:
+            w0 = wrench(x, rot)
         if not np.any(w0) and depth[p] <= 0.0:
             continue      # apart: no stiffness (a first touch is found by the residual)
         both = col[i1] >= 0 and col[i2] >= 0

@@ -93,6 +93,36 @@ def test_contact_stiffness_of_two_free_bodies_from_one_bodys_differences():
     assert np.abs(K - K_full).max() < 1e-3 * np.abs(K_full).max()
 
 
+def test_contact_stiffness_from_the_reported_pieces_is_the_recomputed_one():
+    """The integrator hands contact_stiffness the pieces its evaluation reported at the pose;
+    the loads at rest rebuilt from them must be exactly those of a new overlap computation
+    at v = w = 0, even when the evaluation had the body moving (damping in its force), so
+    the stiffness is the same to the last bit: a tilted free socket pressed off-centre."""
+    import yaml
+    from finger_sim.compile import compile_scene
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    from finger_sim.spec import validate_scene
+    scene = yaml.safe_load(SCENE.read_text())
+    scene["bodies"]["socket"] = {"mesh": scene["bodies"]["socket"]["mesh"], "density": 1.9,
+                                 "orientation": [4.0, -3.0, 10.0]}
+    scene["bodies"]["ball"]["position"] = [0.4, -0.2, -0.25]
+    m = compile_scene(validate_scene(scene, "free_socket"))
+    sim = Simulation(m)
+    b = m.body_index("ball")
+    sim.v[b] = [3.0, -1.0, -20.0]       # mm/s: pressing in, so C x_dot adds to the force
+    sim.w[b] = [0.5, 0.2, -0.1]
+    ev = sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
+    assert ev.pair_npieces[0] >= 1
+    static = m.pair_k[0] * ev.pair_pieces[0, 0, 13] ** m.pair_e[0]
+    assert ev.pair_pieces[0, 0, 15] > static + 0.01         # the evaluation's force was damped
+    a = JacobianAssembler(m, m.free_bodies)
+    args = (m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, ev.pair_depth)
+    K_new = contact_stiffness(*args, step=1e-4)
+    K_rep = contact_stiffness(*args, step=1e-4, pieces=ev.pair_pieces, npieces=ev.pair_npieces)
+    assert np.abs(K_new).max() > 100.0
+    assert np.array_equal(K_rep, K_new)
+
+
 def test_loads_held_after_each_step_are_those_of_the_state_it_returns():
     """A converged Newton step keeps its current iterate (no extra evaluation for the
     negligible last update): the forces it reports must be the forces at that state."""

@@ -97,3 +97,25 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, ro
         vol += raw[k, 0]
         energy += K * xd ** (e + 1.0) / (e + 1.0)
     return npc, status, ftot, depth, vol, energy
+
+
+@njit(cache=True)
+def static_pair_loads(pieces, npc, i1, i2, K, e, x, f, tau):
+    """The loads pair_contact adds at rest (v = w = 0: no damping, no friction), from the
+    pieces it reported at this pose (world pieces_out rows): the same arithmetic, so the same
+    numbers, without a second overlap computation."""
+    for k in range(npc):
+        p1 = pieces[k, 4:7]
+        p2 = pieces[k, 7:10]
+        n = pieces[k, 10:13]
+        xd = pieces[k, 13]
+        F = K * xd ** e
+        if F < 0.0:
+            F = 0.0
+        Fv = F * n
+        r1 = p1 - x[i1]
+        r2 = p2 - x[i2]
+        f[i1] += Fv
+        tau[i1] += _cross(r1, Fv)
+        f[i2] -= Fv
+        tau[i2] -= _cross(r2, Fv)
