@@ -66,20 +66,25 @@ def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket()
     assert K[c + 2, c + 2] == pytest.approx(m.pair_k[0], rel=0.05)
 
 
-def test_contact_stiffness_of_two_free_bodies_from_one_bodys_differences():
-    """The second free body's columns of the contact stiffness come from the first body's
-    differences and the loads' dependence on the relative pose alone: they must match
-    differencing the second body itself (a small step, below the facets' kinks), here for a
-    tilted free socket pressed off-centre by a ball (forces and torques on both)."""
+def _free_socket_model():
+    """The socket scene with the socket free and tilted, the ball pressed in off-centre."""
     import yaml
     from finger_sim.compile import compile_scene
-    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
     from finger_sim.spec import validate_scene
     scene = yaml.safe_load(SCENE.read_text())
     scene["bodies"]["socket"] = {"mesh": scene["bodies"]["socket"]["mesh"], "density": 1.9,
                                  "orientation": [4.0, -3.0, 10.0]}
     scene["bodies"]["ball"]["position"] = [0.4, -0.2, -0.25]
-    m = compile_scene(validate_scene(scene, "free_socket"))
+    return compile_scene(validate_scene(scene, "free_socket"))
+
+
+def test_contact_stiffness_of_two_free_bodies_from_one_bodys_differences():
+    """The second free body's columns of the contact stiffness come from the first body's
+    differences and the loads' dependence on the relative pose alone: they must match
+    differencing the second body itself (a small step, below the facets' kinks), here for a
+    tilted free socket pressed off-centre by a ball (forces and torques on both)."""
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    m = _free_socket_model()
     sim = Simulation(m)
     sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
     assert sim.ev.pair_force[0] > 1.0
@@ -98,15 +103,8 @@ def test_contact_stiffness_from_the_reported_pieces_is_the_recomputed_one():
     the loads at rest rebuilt from them must be exactly those of a new overlap computation
     at v = w = 0, even when the evaluation had the body moving (damping in its force), so
     the stiffness is the same to the last bit: a tilted free socket pressed off-centre."""
-    import yaml
-    from finger_sim.compile import compile_scene
     from finger_sim.jacobian import JacobianAssembler, contact_stiffness
-    from finger_sim.spec import validate_scene
-    scene = yaml.safe_load(SCENE.read_text())
-    scene["bodies"]["socket"] = {"mesh": scene["bodies"]["socket"]["mesh"], "density": 1.9,
-                                 "orientation": [4.0, -3.0, 10.0]}
-    scene["bodies"]["ball"]["position"] = [0.4, -0.2, -0.25]
-    m = compile_scene(validate_scene(scene, "free_socket"))
+    m = _free_socket_model()
     sim = Simulation(m)
     b = m.body_index("ball")
     sim.v[b] = [3.0, -1.0, -20.0]       # mm/s: pressing in, so C x_dot adds to the force
