@@ -75,12 +75,7 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
     for p in range(len(m.pair_names)):
         i1, i2 = m.pair_b1[p], m.pair_b2[p]
 
-        def wrench(xx, rr):
-            f = np.zeros_like(x)
-            tau = np.zeros_like(x)
-            # at rest: no damping or friction force whatever the pair's C and mu
-            pair_loads(m, p, mesh_arrays, xx, rr, zero, zero, f, tau, scratch,
-                       caches[p] if caches is not None else None)
+        def packed(f, tau):
             w = np.zeros(ndof)
             for b in (i1, i2):
                 if col[b] >= 0:
@@ -88,15 +83,19 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
                     w[col[b] + 3:col[b] + 6] = tau[b]
             return w
 
+        def wrench(xx, rr):
+            f = np.zeros_like(x)
+            tau = np.zeros_like(x)
+            # at rest: no damping or friction force whatever the pair's C and mu
+            pair_loads(m, p, mesh_arrays, xx, rr, zero, zero, f, tau, scratch,
+                       caches[p] if caches is not None else None)
+            return packed(f, tau)
+
         if pieces is not None:
             f0 = np.zeros_like(x)
             tau0 = np.zeros_like(x)
             static_pair_loads(pieces[p], int(npieces[p]), i1, i2, m.pair_k[p], m.pair_e[p], x, f0, tau0)
-            w0 = np.zeros(ndof)
-            for b in (i1, i2):
-                if col[b] >= 0:
-                    w0[col[b]:col[b] + 3] = f0[b]
-                    w0[col[b] + 3:col[b] + 6] = tau0[b]
+            w0 = packed(f0, tau0)
         else:
             w0 = wrench(x, rot)
         if not np.any(w0) and depth[p] <= 0.0:
