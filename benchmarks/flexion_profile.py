@@ -9,7 +9,8 @@ recording) and calls that reused the recorded candidate triangle pairs (`use`), 
 those made by a step's residual and those made by the contact-stiffness refresh
 (`jacobian.contact_stiffness`); the rest of a force evaluation (ligaments, paths, joints,
 Python); the Jacobian assembly; the Newton solves; everything else in the steps. The timers
-add a few microseconds a call, so the total is a little above `benchmarks/flexion.py`'s.
+add a few microseconds a call (counted in the pair rows: ~5 us a call there), so the total is
+a little above `benchmarks/flexion.py`'s.
 py-spy (`py-spy record -- python -m finger_sim.cli run params/finger.yaml --protocol
 flexion`) gives the same split from the Python side, but it cannot see into the kernels.
 """
@@ -60,13 +61,12 @@ def main():
     pair_loads = D.pair_loads
 
     def pair_loads_timed(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces, cache=None):
+        t0 = time.perf_counter()      # the bookkeeping counts with the pair, not the caller
         recorded = None if cache is None else cache[1].copy()
-        t0 = time.perf_counter()
         out = pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces, cache)
-        dt = time.perf_counter() - t0
         kind = "no cache" if cache is None else ("build" if not np.array_equal(recorded, cache[1]) else "use")
         key = ("pair", model.pair_names[p], kind, "refresh" if where[-1] == "refresh" else "residual")
-        seconds[key] += dt
+        seconds[key] += time.perf_counter() - t0
         calls[key] += 1
         return out
 
