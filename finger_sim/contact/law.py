@@ -40,6 +40,15 @@ def damping_ramp(x, dmax):
     return s * s * (3.0 - 2.0 * s)
 
 
+@njit(cache=True, inline="always")
+def _add_piece_load(f, tau, i1, i2, r1, r2, Fv):
+    """+Fv at r1 from body 1's COM, -Fv at r2 from body 2's (one piece's load)."""
+    f[i1] += Fv
+    tau[i1] += _cross(r1, Fv)
+    f[i2] -= Fv
+    tau[i2] -= _cross(r2, Fv)
+
+
 @njit(cache=True)
 def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out,
                  leaves, meta):
@@ -79,10 +88,7 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, ro
             s = math.sqrt(vt @ vt)
             if s > 1e-12:
                 Fv -= mu * F * math.tanh(s / vs) * vt / s
-        f[i1] += Fv
-        tau[i1] += _cross(r1, Fv)
-        f[i2] -= Fv
-        tau[i2] -= _cross(r2, Fv)
+        _add_piece_load(f, tau, i1, i2, r1, r2, Fv)
         pieces_out[k, 0] = raw[k, 0]
         pieces_out[k, 1:4] = c
         pieces_out[k, 4:7] = p1
@@ -103,19 +109,7 @@ def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, ro
 def static_pair_loads(pieces, npc, i1, i2, K, e, x, f, tau):
     """The loads pair_contact adds at rest (v = w = 0: no damping, no friction), from the
     pieces it reported at this pose (world pieces_out rows): the same arithmetic, so the same
-    numbers, without a second overlap computation."""
+    numbers, without a second overlap computation. (x >= 0, so K x^e needs no clamp.)"""
     for k in range(npc):
-        p1 = pieces[k, 4:7]
-        p2 = pieces[k, 7:10]
-        n = pieces[k, 10:13]
-        xd = pieces[k, 13]
-        F = K * xd ** e
-        if F < 0.0:
-            F = 0.0
-        Fv = F * n
-        r1 = p1 - x[i1]
-        r2 = p2 - x[i2]
-        f[i1] += Fv
-        tau[i1] += _cross(r1, Fv)
-        f[i2] -= Fv
-        tau[i2] -= _cross(r2, Fv)
+        Fv = (K * pieces[k, 13] ** e) * pieces[k, 10:13]
+        _add_piece_load(f, tau, i1, i2, pieces[k, 4:7] - x[i1], pieces[k, 7:10] - x[i2], Fv)
