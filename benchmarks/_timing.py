@@ -13,3 +13,17 @@ def median_seconds(fn, n):
         fn()
         ts.append(time.perf_counter() - t0)
     return float(np.median(ts))
+
+
+def warm_finger(root, sets=()):
+    """Compile the default finger (with --set edits) and call every kernel once, so numba's
+    load or compile is paid before a timed run. Returns the Simulation."""
+    from finger_sim.compile import compile_scene
+    from finger_sim.finger.builder import load_finger
+    from finger_sim.simulate import Simulation
+    from finger_sim.spec import validate_scene
+    m = compile_scene(validate_scene(load_finger(root / "params/finger.yaml", sets=list(sets)), "finger"))
+    sim = Simulation(m)
+    sim.integ.assembler.assemble(sim.state, sim.ev, 1e-3, 1.0)
+    sim.advance_to(1e-4)
+    return sim

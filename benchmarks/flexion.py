@@ -18,6 +18,8 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _timing import warm_finger  # noqa: E402
 
 
 def main():
@@ -26,14 +28,7 @@ def main():
     ap.add_argument("--out", default=None)
     args = ap.parse_args()
     t0 = time.perf_counter()
-    from finger_sim.compile import compile_scene
-    from finger_sim.finger.builder import load_finger
-    from finger_sim.simulate import Simulation
-    from finger_sim.spec import validate_scene
-    m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml", sets=args.set), "finger"))
-    s = Simulation(m)
-    s.integ.assembler.assemble(s.state, s.ev, 1e-3, 1.0)
-    s.advance_to(1e-4)                       # every kernel called once
+    warm_finger(ROOT, args.set)              # every kernel called once
     warm = time.perf_counter() - t0
     from finger_sim.cli import main as cli
     out = Path(args.out or tempfile.mkdtemp(prefix="flexion_bench_"))

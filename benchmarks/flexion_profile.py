@@ -27,6 +27,8 @@ import numpy as np
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
+sys.path.insert(0, str(ROOT / "benchmarks"))
+from _timing import warm_finger  # noqa: E402
 
 
 def main():
@@ -36,15 +38,7 @@ def main():
     import finger_sim.dynamics as D
     import finger_sim.integrator as I
     from finger_sim.cli import main as cli
-    from finger_sim.compile import compile_scene
-    from finger_sim.finger.builder import load_finger
-    from finger_sim.simulate import Simulation
-    from finger_sim.spec import validate_scene
-    # every kernel called once before the timers go in (numba loads or compiles it)
-    m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml", sets=args.set), "finger"))
-    sim = Simulation(m)
-    sim.integ.assembler.assemble(sim.state, sim.ev, 1e-3, 1.0)
-    sim.advance_to(1e-4)
+    warm_finger(ROOT, args.set)       # every kernel called once before the timers go in
 
     seconds = collections.Counter()
     calls = collections.Counter()
