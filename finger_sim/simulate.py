@@ -101,6 +101,10 @@ class Simulation:
             if self.ev.pair_status[p] == 2:
                 raise SimulationDiverged(f"t = {self.t:.6g} s: contact pair {name!r}: overlap region "
                                          "floods the mesh (deep penetration)", self.t, None, name)
+            if self.ev.pair_status[p] == 1:
+                raise SimulationDiverged(f"t = {self.t:.6g} s: contact pair {name!r}: incomplete overlap "
+                                         "(more crossings or pieces than the kernel holds: deep penetration)",
+                                         self.t, None, name)
         for e, name in enumerate(m.elem_names):
             if not math.isfinite(self.ev.elem_tension[e]):
                 raise SimulationDiverged(f"t = {self.t:.6g} s: element {name!r} tension is not finite", self.t)

@@ -373,3 +373,27 @@ def test_an_edge_that_leaves_and_reenters_splits_its_ends_into_two_pieces():
     assert xs == pytest.approx([-8.5, 8.5], abs=1e-9)
     for p in pieces:
         assert p.volume == pytest.approx(3.0, rel=1e-9)
+
+
+@pytest.mark.parametrize("offset", [[0.0, 0.0, 1.95], [0.5, 0.0, 1.95], [0.5, 0.25, 1.9], [0.0, 0.5, 1.5],
+                                    [1.0, 0.5, 0.0], [0.5, 0.5, 0.5]])
+def test_coincident_faces_and_shared_vertices_give_the_exact_box_overlap(offset):
+    """Two copies of one box on a 0.5 mm grid, offset along the grid: faces coplanar, B's
+    vertices exactly on A's faces and edges, edges through edges. Each crossing test used to
+    decide such a vertex's side by rounding, per edge (the PIP plate, whose face is cut from
+    its head, leaked its inside flood so; here 0.02-100 % volume errors). One side per
+    vertex and plane, watertight edge tests and a 1e-12 mm generic shift of B make the
+    overlap the exact box intersection. (The same mesh on both sides gets two working
+    memories.)"""
+    box = trimesh.creation.box(extents=[4, 4, 2])
+    for _ in range(3):
+        box = box.subdivide()
+    pb = np.eye(4)
+    pb[:3, 3] = offset
+    lo = np.maximum([-2, -2, -1], np.array([-2, -2, -1]) + offset)
+    hi = np.minimum([2, 2, 1], np.array([2, 2, 1]) + offset)
+    pieces = penetration_pieces(box, np.eye(4), box, pb)
+    V = sum(p.volume for p in pieces)
+    assert len(pieces) == 1
+    assert V == pytest.approx(np.prod(hi - lo), rel=1e-9)
+    assert np.linalg.norm(pieces[0].centroid - 0.5 * (lo + hi)) < 1e-9

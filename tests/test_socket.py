@@ -26,10 +26,11 @@ def test_ball_settles_in_concave_socket(jacobian, t_end, window):
         force.append(sim.ev.pair_force[0])
     K = m.pair_k[0]
     x_expected = 10.0 / K                                   # 0.01 mm
-    # the faceted force keeps the ball jittering about its rest by up to ~0.7 um in depth,
-    # in a pattern that depends on the step sequence; on average over the last ms it
-    # sits where K x = 10 N
-    assert np.all(np.abs(np.array(depth) - x_expected) < 1e-3)
+    # the faceted force keeps the ball jittering about its rest in depth, in a pattern that
+    # depends on the step sequence (hybrid, over five initial dt: 0.09-0.47 um before the
+    # watertight crossing test, 0.2-1.06 um after); on average over the last ms it sits
+    # where K x = 10 N. Every sample within 2 um, the mean within 0.1 um.
+    assert np.all(np.abs(np.array(depth) - x_expected) < 2e-3)
     assert np.mean(depth) == pytest.approx(x_expected, abs=1e-4)
     assert np.mean(force) == pytest.approx(10.0, rel=0.005)
     # centred: started 0.058 mm off-centre, ends on the socket axis

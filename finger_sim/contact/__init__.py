@@ -46,6 +46,8 @@ def penetration_pieces(mesh_a, pose_a, mesh_b, pose_b, grid_n: int = DEFAULT_GRI
     """All overlap pieces of two closed meshes (trimesh or ContactMesh) at 4x4 poses (mm)."""
     a = _as_contact_mesh(mesh_a, "mesh_a")
     b = _as_contact_mesh(mesh_b, "mesh_b")
+    if b is a:      # one geometry on both sides: the kernel needs two working memories
+        b = ContactMesh(a.vert, a.face, name="mesh_b")
     pa = np.asarray(pose_a, float)
     pb = np.asarray(pose_b, float)
     Ra, ta = pa[:3, :3], pa[:3, 3]

@@ -54,6 +54,14 @@ CACHE_META = 14         # [n recorded (-1 none), margin, R0 (9), t0 (3)]
         "gen", "state", "idx", "ins", "vstamp", "vx", "fstamp", "fbox", "fn", "last", "flag", "nstamp", "nc",
         "nax", "pair_a", "pair_b", "xpt", "xpt_pair", "cr_key", "cr_s", "cr_exit", "cr_pair", "cr_other"))
 
+# B is shifted by this much (mm) in A's frame before anything is tested: meshes built from
+# one another (a plate's face cut from its head, a mesh in another's symmetry plane) put
+# vertices exactly on the other surface and edges exactly through its edges, where every
+# predicate is a rounding coin toss and the inside flood leaked through the gaps. A generic
+# offset of ~1.6e-12 mm (~500 x the rounding of mm coordinates, a force of ~2e-9 N at
+# K = 1000 N/mm) makes them generic.
+SHIFT_X, SHIFT_Y, SHIFT_Z = 0.5772156649e-12, 0.9159655942e-12, 1.2020569032e-12
+
 STATUS_OK = 0
 STATUS_OVERFLOW = 1     # a scratch buffer filled up: result incomplete
 STATUS_DEEP = 2         # the inside region flooded too far: penetration beyond the local model
@@ -66,37 +74,21 @@ def _tri_box(ax, ay, az, bx, by, bz, cx, cy, cz):
 
 
 @njit(cache=True, inline="always")
-def _seg_tri(px, py, pz, qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
-    """Segment p->q against triangle abc. Returns (hit, s, x, y, z) with s the segment parameter.
+def _edge_side(px, py, pz, qx, qy, qz, ux, uy, uz, vx, vy, vz, ui, vi):
+    """Side of the line p->q on which triangle edge u->v (vertex indices ui, vi) passes: the
+    sign of the orientation ((u - p) x (v - p)) . (q - p), computed for the edge in index
+    order and flipped for the other, so the two triangles sharing an edge get opposite
+    answers from one number, and a line through the edge itself (0) goes to exactly one of
+    them: watertight where a per-triangle test let rounding drop a crossing on a shared edge
+    (a line in a mesh's symmetry plane) and the inside flood leaked through the gap.
 
-    Scalars in and out: array views here cost reference counting in the hot loop; inlined,
-    as a call per edge cost a third of the contact time."""
-    dx, dy, dz = qx - px, qy - py, qz - pz
-    e1x, e1y, e1z = bx - ax, by - ay, bz - az
-    e2x, e2y, e2z = cx - ax, cy - ay, cz - az
-    hx = dy * e2z - dz * e2y
-    hy = dz * e2x - dx * e2z
-    hz = dx * e2y - dy * e2x
-    det = e1x * hx + e1y * hy + e1z * hz
-    scale = (abs(e1x) + abs(e1y) + abs(e1z)) * (abs(e2x) + abs(e2y) + abs(e2z)) * \
-        (abs(dx) + abs(dy) + abs(dz))
-    if abs(det) <= 1e-14 * scale:
-        return False, 0.0, 0.0, 0.0, 0.0
-    inv = 1.0 / det
-    sx, sy, sz = px - ax, py - ay, pz - az
-    u = (sx * hx + sy * hy + sz * hz) * inv
-    if u < 0.0 or u > 1.0:
-        return False, 0.0, 0.0, 0.0, 0.0
-    qqx = sy * e1z - sz * e1y
-    qqy = sz * e1x - sx * e1z
-    qqz = sx * e1y - sy * e1x
-    v = (dx * qqx + dy * qqy + dz * qqz) * inv
-    if v < 0.0 or u + v > 1.0:
-        return False, 0.0, 0.0, 0.0, 0.0
-    s = (e2x * qqx + e2y * qqy + e2z * qqz) * inv
-    if s < 0.0 or s > 1.0:
-        return False, 0.0, 0.0, 0.0, 0.0
-    return True, s, px + s * dx, py + s * dy, pz + s * dz
+    Scalars in and out: array views here cost reference counting in the hot loop."""
+    if ui > vi:
+        ux, uy, uz, vx, vy, vz = vx, vy, vz, ux, uy, uz
+    ax, ay, az = ux - px, uy - py, uz - pz
+    bx, by, bz = vx - px, vy - py, vz - pz
+    w = (ay * bz - az * by) * (qx - px) + (az * bx - ax * bz) * (qy - py) + (ax * by - ay * bx) * (qz - pz)
+    return (w >= 0.0) == (ui < vi)
 
 
 @njit(cache=True, inline="always")
@@ -591,6 +583,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     nleaf = 0
     stack = np.empty((4096, 2), np.int64)
     tv = np.empty((6, 3))             # corners of the triangle pair under test
+    td = np.empty(6)                  # their distances from the other triangle's plane
     stack[0, 0] = 0
     stack[0, 1] = 0
     ns = 0 if use else 1
@@ -758,20 +751,20 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         nb0 = tnrm[kb, 0]
         nb1 = tnrm[kb, 1]
         nb2 = tnrm[kb, 2]
-        # plane rejection (Moller 1997): a triangle wholly on one side of the other's plane
-        # cannot cross it
+        # plane rejection (Moller 1997) on the sides the edge tests below use: when neither
+        # triangle's corners straddle the other's plane no edge changes side, so none crosses
         na0 = nA[ta, 0]
         na1 = nA[ta, 1]
         na2 = nA[ta, 2]
         da0 = (bx0 - ax0) * na0 + (by0 - ay0) * na1 + (bz0 - az0) * na2
         da1 = (bx1 - ax0) * na0 + (by1 - ay0) * na1 + (bz1 - az0) * na2
         da2 = (bx2 - ax0) * na0 + (by2 - ay0) * na1 + (bz2 - az0) * na2
-        if (da0 > 0.0 and da1 > 0.0 and da2 > 0.0) or (da0 < 0.0 and da1 < 0.0 and da2 < 0.0):
-            continue
+        s0 = da0 < 0.0
         db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
         db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
         db2 = (ax2 - bx0) * nb0 + (ay2 - by0) * nb1 + (az2 - bz0) * nb2
-        if (db0 > 0.0 and db1 > 0.0 and db2 > 0.0) or (db0 < 0.0 and db1 < 0.0 and db2 < 0.0):
+        s1 = db0 < 0.0
+        if (s0 == (da1 < 0.0) and s0 == (da2 < 0.0) and s1 == (db1 < 0.0) and s1 == (db2 < 0.0)):
             continue
         # edges of A's triangle through B's triangle, then B's through A's; corners go
         # through `tv` (scalars, no array views in this loop)
@@ -781,6 +774,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         tv[3, 0], tv[3, 1], tv[3, 2] = bx0, by0, bz0
         tv[4, 0], tv[4, 1], tv[4, 2] = bx1, by1, bz1
         tv[5, 0], tv[5, 1], tv[5, 2] = bx2, by2, bz2
+        td[0], td[1], td[2] = db0, db1, db2     # A's corners from B's plane
+        td[3], td[4], td[5] = da0, da1, da2     # B's corners from A's plane
         crossed = False
         for e in range(6):
             if e < 3:
@@ -791,8 +786,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                 pi = fA[ta, cp]
                 qi = fA[ta, cq]
                 nv = nvA
-                m0, m1, m2 = nb0, nb1, nb2
                 other = tb
+                c0, c1, c2 = fB[tb, 0], fB[tb, 1], fB[tb, 2]
             else:
                 cp = e
                 cq = 3 + (e - 2) % 3
@@ -801,27 +796,52 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                 pi = fB[tb, cp - 3]
                 qi = fB[tb, cq - 3]
                 nv = nvB
-                m0, m1, m2 = na0, na1, na2
                 other = ta
+                c0, c1, c2 = fA[ta, 0], fA[ta, 1], fA[ta, 2]
+            # the edge crosses the other triangle's plane where its ends' sides differ. A
+            # vertex's side of a plane is one number (its distance `td`, the same whichever
+            # of its edges is tested; 0 counts as outside), so a vertex near the other
+            # surface is inside for all its edges or for none: per-edge rounding (Moller-
+            # Trumbore's s) made one inside for one edge and outside for the next
+            dp = td[cp]
+            dq = td[cq]
+            p_in = dp < 0.0
+            if p_in == (dq < 0.0):
+                continue
+            # ... and passes through the triangle where its line has all three edges on one
+            # side (the segment taken in index order, so both triangles of the edge agree)
+            if pi < qi:
+                px, py, pz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
+                qx, qy, qz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
+            else:
+                px, py, pz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
+                qx, qy, qz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
+            w0 = _edge_side(px, py, pz, qx, qy, qz, tv[co, 0], tv[co, 1], tv[co, 2],
+                            tv[co + 1, 0], tv[co + 1, 1], tv[co + 1, 2], c0, c1)
+            if w0 != _edge_side(px, py, pz, qx, qy, qz, tv[co + 1, 0], tv[co + 1, 1], tv[co + 1, 2],
+                                tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2], c1, c2):
+                continue
+            if w0 != _edge_side(px, py, pz, qx, qy, qz, tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2],
+                                tv[co, 0], tv[co, 1], tv[co, 2], c2, c0):
+                continue
+            s = min(1.0, max(0.0, dp / (dp - dq)))
             px, py, pz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
             qx, qy, qz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
-            hit, s, x0, x1, x2 = _seg_tri(
-                px, py, pz, qx, qy, qz, tv[co, 0], tv[co, 1], tv[co, 2],
-                tv[co + 1, 0], tv[co + 1, 1], tv[co + 1, 2], tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2])
-            if hit:
-                crossed = True
-                d = (qx - px) * m0 + (qy - py) * m1 + (qz - pz) * m2
-                if ncr < cap:
-                    cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, nv, s, d > 0.0)
-                    cr_pair[ncr] = npair
-                    cr_other[ncr] = other
-                    ncr += 1
-                if nx < cap:
-                    xpt[nx, 0] = x0
-                    xpt[nx, 1] = x1
-                    xpt[nx, 2] = x2
-                    xpt_pair[nx] = npair
-                    nx += 1
+            x0 = px + s * (qx - px)
+            x1 = py + s * (qy - py)
+            x2 = pz + s * (qz - pz)
+            crossed = True
+            if ncr < cap:
+                cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, nv, s, p_in)
+                cr_pair[ncr] = npair
+                cr_other[ncr] = other
+                ncr += 1
+            if nx < cap:
+                xpt[nx, 0] = x0
+                xpt[nx, 1] = x1
+                xpt[nx, 2] = x2
+                xpt_pair[nx] = npair
+                nx += 1
         if crossed:
             if npair < cap:
                 pair_a[npair] = ta
@@ -1153,6 +1173,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
     nfB = fB.shape[0]
+    t = np.array([t[0] + SHIFT_X, t[1] + SHIFT_Y, t[2] + SHIFT_Z])
     # working memory (geometry.SCRATCH_FIELDS); a new generation invalidates the stamps
     wA[S_GEN][0] += 1
     wB[S_GEN][0] += 1
@@ -1179,8 +1200,10 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     diag[7] = ntest
     if npair == 0:
         return 0, status
-    if ncr >= cap:
-        status = STATUS_OVERFLOW
+    if status == STATUS_OVERFLOW or ncr >= cap or nx >= cap:
+        # more crossings than the buffers hold (8 per triangle of the larger mesh): a
+        # crossing may then name a pair that was not stored, so stop here, at rest
+        return 0, STATUS_OVERFLOW
     seedA = np.empty(2 * ncr, np.int64)
     seedB = np.empty(2 * ncr, np.int64)
     order, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
