@@ -751,8 +751,12 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         nb0 = tnrm[kb, 0]
         nb1 = tnrm[kb, 1]
         nb2 = tnrm[kb, 2]
-        # plane rejection (Moller 1997) on the sides the edge tests below use: when neither
-        # triangle's corners straddle the other's plane no edge changes side, so none crosses
+        # plane rejection (Moller 1997) on the sides the edge tests below use: no edge of a
+        # triangle whose corners all lie on one side of the other's plane changes side, and
+        # then no edge of the other can pass through it either (it would meet that plane
+        # inside the first triangle). A vertex within rounding of the plane could make the
+        # second half disagree with the per-edge tests, but the generic shift keeps vertices
+        # ~1e-12 mm off; testing both halves first cost 5-10 % of a cached pair evaluation
         na0 = nA[ta, 0]
         na1 = nA[ta, 1]
         na2 = nA[ta, 2]
@@ -760,11 +764,13 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         da1 = (bx1 - ax0) * na0 + (by1 - ay0) * na1 + (bz1 - az0) * na2
         da2 = (bx2 - ax0) * na0 + (by2 - ay0) * na1 + (bz2 - az0) * na2
         s0 = da0 < 0.0
+        if s0 == (da1 < 0.0) and s0 == (da2 < 0.0):
+            continue
         db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
         db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
         db2 = (ax2 - bx0) * nb0 + (ay2 - by0) * nb1 + (az2 - bz0) * nb2
         s1 = db0 < 0.0
-        if (s0 == (da1 < 0.0) and s0 == (da2 < 0.0) and s1 == (db1 < 0.0) and s1 == (db2 < 0.0)):
+        if s1 == (db1 < 0.0) and s1 == (db2 < 0.0):
             continue
         # edges of A's triangle through B's triangle, then B's through A's; corners go
         # through `tv` (scalars, no array views in this loop)
