@@ -1,10 +1,15 @@
 """Protocol flexion on the default model: wall time, force evaluations, steps, peak memory.
 
-    python benchmarks/flexion.py [--set KEY=VALUE ...] [--out DIR]
+    python benchmarks/flexion.py [--set KEY=VALUE ...] [--out DIR] [--spread]
 
 Kernel compile / cache load is timed separately: the model is compiled and evaluated
 once (numba loads its cached machine code, or compiles it the first time) before the
 timed run. Peak memory is the process's maximum resident set size.
+--spread: also runs the flexion from two other initial steps (integrator.dt 0.7e-4 and
+1.5e-4 s against the default 1e-4) and prints each run's evaluations and wall time with
+their mean. The path across the faceted force's kinks is chaotic: a change that moves the
+force in its last bits moves one run's evaluation count by up to 20 % (5.7k-7.4k on one
+commit), so compare commits on the mean.
 """
 from __future__ import annotations
 
@@ -16,6 +21,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
@@ -26,6 +33,7 @@ def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default=None)
+    ap.add_argument("--spread", action="store_true", help="also run from initial dt 0.7e-4 and 1.5e-4 s")
     args = ap.parse_args()
     t0 = time.perf_counter()
     warm_finger(ROOT, args.set)              # every kernel called once
@@ -51,6 +59,18 @@ def main():
     print(f"result                    PIP {summ['pip_flexion_max_deg']:.1f} deg, DIP {summ['dip_flexion_max_deg']:.1f} deg,"
           f" FDP max {summ['fdp_force_max_N']:.1f} N, excursion {summ['excursion_max_mm']:.2f} mm,"
           f" max penetration {summ['max_penetration_mm']:.4f} mm")
+    if args.spread:
+        runs = [(1e-4, info)]
+        for dt in (0.7e-4, 1.5e-4):
+            o = Path(tempfile.mkdtemp(prefix="flexion_bench_"))
+            cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(o), "-q",
+                 *sum((["--set", x] for x in args.set), []), "--set", f"integrator.dt={dt}"])
+            runs.append((dt, json.loads((o / "run.json").read_text())))
+        for dt, r in runs:
+            print(f"initial dt {dt:.1e} s      {r['force_evaluations']:6d} evaluations, {r['steps']} steps, "
+                  f"{r.get('contact_stiffnesses', 0)} refreshes, {r['wall_time_s']:6.2f} s")
+        print(f"mean of the three         {np.mean([r['force_evaluations'] for _, r in runs]):8.0f} evaluations, "
+              f"{np.mean([r['wall_time_s'] for _, r in runs]):6.2f} s")
 
 
 if __name__ == "__main__":
