@@ -27,3 +27,11 @@ def warm_finger(root, sets=()):
     sim.integ.assembler.assemble(sim.state, sim.ev, 1e-3, 1.0)
     sim.advance_to(1e-4)
     return sim
+
+
+def run_flexion(root, out, sets=()):
+    """`finger-sim run params/finger.yaml --protocol flexion --out OUT -q` with --set edits,
+    in this process (kernels already loaded). Returns the exit code."""
+    from finger_sim.cli import main as cli
+    return cli(["run", str(root / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
+                *[a for kv in sets for a in ("--set", kv)]])

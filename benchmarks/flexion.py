@@ -26,7 +26,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from _timing import warm_finger  # noqa: E402
+from _timing import run_flexion, warm_finger  # noqa: E402
 
 
 def main():
@@ -38,11 +38,9 @@ def main():
     t0 = time.perf_counter()
     warm_finger(ROOT, args.set)              # every kernel called once
     warm = time.perf_counter() - t0
-    from finger_sim.cli import main as cli
     out = Path(args.out or tempfile.mkdtemp(prefix="flexion_bench_"))
     t1 = time.perf_counter()
-    code = cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
-                *sum((["--set", x] for x in args.set), [])])
+    code = run_flexion(ROOT, out, args.set)
     wall = time.perf_counter() - t1
     info = json.loads((out / "run.json").read_text())
     summ = json.loads((out / "summary.json").read_text())
@@ -63,8 +61,7 @@ def main():
         runs = [(1e-4, info)]
         for dt in (0.7e-4, 1.5e-4):
             o = Path(tempfile.mkdtemp(prefix="flexion_bench_"))
-            cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(o), "-q",
-                 *sum((["--set", x] for x in args.set), []), "--set", f"integrator.dt={dt}"])
+            run_flexion(ROOT, o, [*args.set, f"integrator.dt={dt}"])
             runs.append((dt, json.loads((o / "run.json").read_text())))
         for dt, r in runs:
             print(f"initial dt {dt:.1e} s      {r['force_evaluations']:6d} evaluations, {r['steps']} steps, "

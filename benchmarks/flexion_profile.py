@@ -28,7 +28,7 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
-from _timing import warm_finger  # noqa: E402
+from _timing import run_flexion, warm_finger  # noqa: E402
 
 
 def main():
@@ -37,7 +37,6 @@ def main():
     args = ap.parse_args()
     import finger_sim.dynamics as D
     import finger_sim.integrator as I
-    from finger_sim.cli import main as cli
     warm_finger(ROOT, args.set)       # every kernel called once before the timers go in
 
     seconds = collections.Counter()
@@ -86,8 +85,7 @@ def main():
 
     out = Path(tempfile.mkdtemp(prefix="flexion_profile_"))
     t0 = time.perf_counter()
-    cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
-         *sum((["--set", x] for x in args.set), [])])
+    run_flexion(ROOT, out, args.set)
     total = time.perf_counter() - t0
     pair_keys = sorted(k for k in seconds if isinstance(k, tuple))
     pairs = sum(seconds[k] for k in pair_keys)

@@ -110,11 +110,10 @@ def main():
 def flexion_row(mesh_dir):
     """The default flexion on these meshes: wall time (kernels already compiled), steps, result."""
     import json
-    from finger_sim.cli import main as cli
+    from _timing import run_flexion
     out = Path(tempfile.mkdtemp(prefix="scaling_flexion_"))
     t0 = time.perf_counter()
-    code = cli(["run", str(ROOT / "params/finger.yaml"), "--protocol", "flexion", "--out", str(out), "-q",
-                "--set", f"meshes={mesh_dir}"])
+    code = run_flexion(ROOT, out, [f"meshes={mesh_dir}"])
     wall = time.perf_counter() - t0
     if not (out / "summary.json").exists():
         print(f"      flexion: exit {code} after {wall:.1f} s, no summary (see {out})", flush=True)
