@@ -117,11 +117,14 @@ class Simulation:
             try:
                 new, iters = self.integ.step(self.t, self.state, h, self._F)
             except StepFailed as exc:
-                if (h <= cfg["dt_force"] and exc.best is not None and np.isfinite(exc.best[1])
+                if (exc.best is not None and np.isfinite(exc.best[1])
+                        and (h <= cfg["dt_force"] or exc.best[1] <= cfg["stall_tol"])
                         and all(np.all(np.isfinite(a)) for a in exc.best[0])):
                     # a force discontinuity (a contact piece appearing, a closest point
                     # switching facet) has no implicit solution: step across it with the
-                    # best iterate, re-evaluated so the reported loads match the state
+                    # best iterate, re-evaluated so the reported loads match the state.
+                    # So is a Newton that stalled within stall_tol: the faceted force's
+                    # kinks set a floor under the residual that a smaller dt does not lower
                     new, iters = exc.best[0], self.integ.max_newton
                     self.integ.evaluate(self.t + h, *new)
                     self.forced += 1

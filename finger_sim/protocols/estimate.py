@@ -131,10 +131,11 @@ def held_lengths(ctx: Context, params: dict, names, pip: float, dip: float, out:
     # dt_min: a settle whose steps collapse stops (with its time, body and pair) instead of
     # crawling for minutes. The params' mass_scale stays: with real masses (1) the start from
     # the rigidly posed bones is violent (a PIP held at 76 deg went 1.1 mm deep).
+    # stall_tol 0: the flexion's 4 N would end these settles 80 x looser than their residual_tol.
     # retry_shrink 4: the flexion's 2 moves these settles' ends by ~10 nm, and the PIP PCL
     # centrals (l_max - l_rest 10 um) then hover at 1.2-2.6e-3 instead of converging (4.7e-4)
     p["integrator"] = {**(p.get("integrator") or {}), "residual_tol": float(residual_tol), "drag": HELD_DRAG,
-                       "dt_min": 1e-5, "retry_shrink": HELD_RETRY_SHRINK}
+                       "dt_min": 1e-5, "retry_shrink": HELD_RETRY_SHRINK, "stall_tol": 0.0}
     code, data, info, _ = simulate(ctx, p, out, t_end, info={"protocol": "estimate-ligaments held"},
                                    name=f"estimate-ligaments held at PIP {pip:g} / DIP {dip:g} deg")
     t = data["t_s"]
