@@ -238,9 +238,12 @@ def test_cache_catches_a_far_lump_swinging_into_contact(lumpy_is_b):
 
 
 def test_cache_motion_bound_is_the_largest_motion_where_both_meshes_can_be():
-    """`moved` is the largest displacement, since the recording, of a point of B lying in
-    both meshes' root boxes now: computed here from the two poses at the corners of the
-    boxes' intersection, and at least the motion of every socket vertex in it."""
+    """`moved` bounds the displacement, since the recording, of every point of B that can
+    touch A. Two bounds, computed here from the two poses: the largest displacement of a
+    point lying in both meshes' root boxes now (the corners of the boxes' intersection; it
+    decides whether the recording is still complete, and is at least the motion of every
+    socket vertex in those boxes), and of a point in the box of B's recorded triangles (B's
+    frame; the patch). The filter takes the smaller: at least every recorded vertex's motion."""
     from finger_sim.compile import primitive_mesh
     from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, _cache_mode, new_leaf_cache, overlap_pieces
     from scipy.spatial.transform import Rotation
@@ -267,8 +270,18 @@ def test_cache_motion_bound_is_the_largest_motion_where_both_meshes_can_be():
     corners = np.array([[hi[0] if k & 1 else lo[0], hi[1] if k & 2 else lo[1], hi[2] if k & 4 else lo[2]]
                         for k in range(8)])
     inside = np.all((now >= lo - 1e-9) & (now <= hi + 1e-9), axis=1)
-    assert inside.sum() > 50 and moved >= disp(now[inside]).max()
-    assert moved == pytest.approx(disp(corners).max(), rel=1e-9)
+    root = disp(corners).max()
+    # the recorded socket triangles' vertices and their box in the socket's frame
+    rec = np.unique(sock.faces[B[11][leaves[:int(meta[0]), 1]]])
+    zlo, zhi = sock.vertices[rec].min(0), sock.vertices[rec].max(0)
+    zc = np.array([[zhi[0] if k & 1 else zlo[0], zhi[1] if k & 2 else zlo[1], zhi[2] if k & 4 else zlo[2]]
+                   for k in range(8)])
+    zdisp = lambda z: np.linalg.norm(z @ R.T + t - (z @ R0.T + t0), axis=-1)
+    patch = zdisp(zc).max()
+    assert inside.sum() > 50 and len(rec) > 50 and root >= disp(now[inside]).max()
+    assert moved == pytest.approx(min(root, patch), rel=1e-9)
+    assert moved >= zdisp(sock.vertices[rec]).max()
+    assert patch < root            # the patch is smaller than the meshes' common box
 
 
 @functools.cache

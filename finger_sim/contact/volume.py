@@ -45,7 +45,7 @@ NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 -
 CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
-CACHE_META = 14         # [n recorded (-1 none), margin, R0 (9), t0 (3)]
+CACHE_META = 20         # [n recorded (-1 none), margin, R0 (9), t0 (3), box of B's recorded triangles (6)]
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
@@ -877,7 +877,15 @@ def _cache_mode(A, B, R, t, meta):
         return CACHE_BUILD, 0.0
     moved = _touch_motion(A, B, R, t, meta)
     if moved <= margin:
-        return CACHE_USE, moved
+        # the filter may use any bound on the recorded triangles' motion: every pair touching
+        # now is recorded. Their box (B's frame, meta[14:20]) is the size of the patch, not
+        # of the bones, so under rotation its bound is the tighter (point z of B moved by
+        # (R - R0) z + t - t0)
+        local = _corner_max(R[0, 0] - meta[2], R[0, 1] - meta[3], R[0, 2] - meta[4],
+                            R[1, 0] - meta[5], R[1, 1] - meta[6], R[1, 2] - meta[7],
+                            R[2, 0] - meta[8], R[2, 1] - meta[9], R[2, 2] - meta[10],
+                            t[0] - meta[11], t[1] - meta[12], t[2] - meta[13], meta[14:20])
+        return CACHE_USE, min(moved, local)
     return CACHE_BUILD, 0.0
 
 
@@ -933,8 +941,9 @@ def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, box):
 
 
 @njit(cache=True)
-def _cache_store(R, t, nrec, meta):
-    """Record the pose of the recording descent (or no recording, when it overflowed)."""
+def _cache_store(B, tris, R, t, nrec, meta):
+    """Record the pose of the recording descent (or no recording, when it overflowed) and
+    the box, in B's frame, of B's recorded triangles (empty when none is)."""
     if nrec < 0:
         meta[0] = -1.0
         return
@@ -943,6 +952,22 @@ def _cache_store(R, t, nrec, meta):
         for j in range(3):
             meta[2 + 3 * i + j] = R[i, j]
         meta[11 + i] = t[i]
+    vB, fB, oB = B[0], B[1], B[11]
+    for i in range(3):
+        meta[14 + i] = 0.0
+        meta[17 + i] = 0.0
+    first = True
+    for k in range(nrec):
+        tb = oB[tris[k, 1]]
+        for e in range(3):
+            v = fB[tb, e]
+            for i in range(3):
+                c = vB[v, i]
+                if first or c < meta[14 + i]:
+                    meta[14 + i] = c
+                if first or c > meta[17 + i]:
+                    meta[17 + i] = c
+            first = False
 
 
 def new_leaf_cache(margin=0.0, capacity=200000):
@@ -1198,7 +1223,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
         mode, leaves, int(meta[0]), meta[1], moved)
     if mode == CACHE_BUILD:
-        _cache_store(R, t, nrec, meta)
+        _cache_store(B, leaves, R, t, nrec, meta)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
