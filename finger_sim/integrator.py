@@ -98,6 +98,8 @@ class Integrator:
         self.caches = contact_caches(model)
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
+        self._ev_best = Evaluation(model)      # loads of the best Newton iterate of the step
+        self._ev_fields = list(vars(self.ev))
         self.J = None
         self.J_dt = None
         self.n_eval = 0
@@ -173,6 +175,16 @@ class Integrator:
         self._Kc_age += 1
         return self.theta ** 2 * dt * self._Kc
 
+    def _keep_best(self):
+        """Copy the loads of the current iterate (self.ev) as the best one's."""
+        for name in self._ev_fields:
+            np.copyto(getattr(self._ev_best, name), getattr(self.ev, name))
+
+    def take_best(self):
+        """Make the loads of the failed step's best iterate (StepFailed.best) the current ones,
+        for a step accepted with that iterate: the same numbers as evaluating it again."""
+        self.ev, self._ev_best = self._ev_best, self.ev
+
     def _update(self, r, u_scale, dt):
         """Newton update du of the current iterate (residual r), the body motion
         it makes, and whether the iterate counts as converged: the update is negligible in
@@ -209,6 +221,7 @@ class Integrator:
             fresh = True
         rn = float(np.abs(r).max())
         best = (new, rn)
+        self._keep_best()
         for it in range(1, self.max_newton + 1):
             self.n_newton += 1
             du, move, done = self._update(r, u_scale, dt)
@@ -246,6 +259,7 @@ class Integrator:
                 break
             if rn < best[1]:
                 best = (new, rn)
+                self._keep_best()
             if it == 4 and not fresh:
                 # slow convergence with an old Jacobian: refresh once
                 self.J = self.jacobian(t, state, dt, u, F_old, r)

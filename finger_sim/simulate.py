@@ -122,11 +122,11 @@ class Simulation:
                         and all(np.all(np.isfinite(a)) for a in exc.best[0])):
                     # a force discontinuity (a contact piece appearing, a closest point
                     # switching facet) has no implicit solution: step across it with the
-                    # best iterate, re-evaluated so the reported loads match the state.
+                    # best iterate, with its own loads (kept by the integrator).
                     # So is a Newton that stalled within stall_tol: the faceted force's
                     # kinks set a floor under the residual that a smaller dt does not lower
                     new, iters = exc.best[0], self.integ.max_newton
-                    self.integ.evaluate(self.t + h, *new)
+                    self.integ.take_best()
                     self.forced += 1
                 else:
                     self.rejected += 1
