@@ -33,11 +33,11 @@ import numpy as np
 from numba import njit
 
 from .dynamics import Evaluation, contact_caches, evaluate
-from .jacobian import JacobianAssembler, contact_stiffness
+from .jacobian import JacobianAssembler, body_radius, contact_stiffness
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
 
-MAX_MOVE = 0.01  # mm or rad per Newton update: a fraction of typical contact depths
+MAX_MOVE = 0.01  # mm (and rad, or mm at a body's radius) per Newton update: a fraction of contact depths
 
 
 @njit(cache=True)
@@ -94,6 +94,16 @@ class Integrator:
         self.res_tol_dof = np.tile(np.repeat([self.res_tol, self.res_tol if res_tol_m is None
                                               else float(res_tol_m)], 3), len(self.free))
         self.assembler = JacobianAssembler(model, self.free)
+        # per-dof limits of one Newton update: MAX_MOVE mm of translation and MAX_MOVE rad of
+        # rotation, or with trust_rotation: radius MAX_MOVE mm at the body's radius. On the
+        # finger a torque at the noise floor (~5 N mm) about a soft joint axis asked for
+        # 0.01 rad, 0.1-0.2 mm at a phalanx's end, across many facets. (A ball in a socket,
+        # free to spin, settles more slowly with it: the default stays rad.)
+        self._move_lim = np.full(self.ndof, MAX_MOVE)
+        if cfg.get("trust_rotation", "rad") == "radius":
+            for k, b in enumerate(self.free):
+                rad = body_radius(model, b)
+                self._move_lim[6 * k + 3:6 * k + 6] = MAX_MOVE / rad if rad > 0.0 else np.inf
         self.mesh_arrays = [mm.arrays() for mm in model.meshes]
         self.caches = contact_caches(model)
         self.ev = Evaluation(model)
@@ -230,8 +240,8 @@ class Integrator:
                 # floor): keep the current iterate, whose loads self.ev holds, rather than
                 # pay one more evaluation for a change the tolerance calls negligible
                 return new, it
-            # trust region: one Newton update moves no body more than MAX_MOVE mm / rad
-            worst = max(move.max() / MAX_MOVE, 1e-300)
+            # trust region: one Newton update moves no body more than _move_lim
+            worst = max((move / self._move_lim).max(), 1e-300)
             if worst > 1.0:
                 du = du / worst
                 move = move / worst

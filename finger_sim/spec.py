@@ -290,7 +290,8 @@ INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "new
                    "max_newton", "max_depth_step", "dt_force", "position_tol", "jacobian",
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
                    "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink",
-                   "stiffness_every", "no_descent", "residual_tol_moment", "stall_tol"}
+                   "stiffness_every", "no_descent", "residual_tol_moment", "stall_tol",
+                   "trust_rotation"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -468,6 +469,8 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # N (and N mm): a failed step whose best Newton iterate has every residual within
         # this is stepped across with that iterate, whatever dt (0: only at dt <= dt_force)
         "stall_tol": c.number(integ, "stall_tol", "integrator", default=0.0, min_value=0.0),
+        # a Newton update turns a body by at most 0.01 rad, or (radius) by 0.01 mm at its radius
+        "trust_rotation": c.choice(integ, "trust_rotation", "integrator", ("rad", "radius"), default="rad"),
         "max_depth_step": c.number(integ, "max_depth_step", "integrator", default=0.02, positive=True),
         "max_newton": c.number(integ, "max_newton", "integrator", default=10, positive=True,
                                integer=True, max_value=1000),

@@ -45,14 +45,17 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # estimate-ligaments' settles keep 4 (HELD_RETRY_SHRINK in protocols/estimate.py).
 # stall_tol 4 (N, N mm): a failed step whose best iterate is within 4 is stepped across with
 # it at any dt, not only below dt_force: of the failures, 60 % had stalled at 2-5 against
-# residual_tol 2, on the facets' kinks, and their retries at dt / 2 stall the same way. Over
-# six initial dt (0.7e-4 to 2e-4 s): 5.0k force evaluations on average instead of 5.9k (3: 5.4k),
-# curves within the initial-dt spread (F at PIP 90 24.4-24.9 N against 24.0-24.8 N). Looser
-# is not free: residual_tol 4, or stopping Newton at the first non-descent within stall_tol,
-# sends some runs down the other branch of the flexion (the DIP lagging: 33 deg at PIP 60).
+# residual_tol 2, on the facets' kinks, and their retries at dt / 2 stall the same way. It
+# needs trust_rotation: radius (a Newton update turns a body by 0.01 mm at its radius, not
+# 0.01 rad): without it 2 of 12 initial dt went down the flexion's other branch (the DIP lagging,
+# 33 deg at PIP 60); with it 18 of 18 stay on this one, at 4.5k force evaluations on average
+# against 5.7k (stall_tol 0), curves within the initial-dt spread (F at PIP 90 23.8-24.9 N).
+# Looser is not free: residual_tol 4, or stopping Newton at the first non-descent within
+# stall_tol, sent some runs down the other branch too.
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
-             residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2, stall_tol: 4.0}
+             residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2, stall_tol: 4.0,
+             trust_rotation: radius}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
 # its hinge to < 1e-3 mm without the 1e6 default's conditioning cost for the equilibrium solver
