@@ -5,11 +5,14 @@
 Kernel compile / cache load is timed separately: the model is compiled and evaluated
 once (numba loads its cached machine code, or compiles it the first time) before the
 timed run. Peak memory is the process's maximum resident set size.
---spread: also runs the flexion from two other initial steps (integrator.dt 0.7e-4 and
-1.5e-4 s against the default 1e-4) and prints each run's evaluations and wall time with
-their mean. The path across the faceted force's kinks is chaotic: a change that moves the
-force in its last bits moves one run's evaluation count by up to 20 % (5.7k-7.4k on one
-commit), so compare commits on the mean.
+--spread: also runs the flexion from five other initial steps (integrator.dt 0.7e-4 to
+2e-4 s against the default 1e-4) and prints each run's evaluations, wall time, DIP angle at
+PIP 60 and FDP force at PIP 90, with the means. The path across the faceted force's kinks
+is chaotic: a change that moves the force in its last bits moves one run's evaluation count
+by up to 20 % (5.7k-7.4k on one commit), so compare commits on the mean. A sloppier
+integration can also send a run down another path of the flexion (the DIP lagging: 33 deg
+at PIP 60 instead of 59); the last line counts those, and a setting that makes any is not
+an improvement.
 """
 from __future__ import annotations
 
@@ -28,12 +31,14 @@ sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from _timing import run_flexion, warm_finger  # noqa: E402
 
+SPREAD_DT = (0.7e-4, 0.85e-4, 1.2e-4, 1.5e-4, 2.0e-4)    # s, initial steps of --spread
+
 
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default=None)
-    ap.add_argument("--spread", action="store_true", help="also run from initial dt 0.7e-4 and 1.5e-4 s")
+    ap.add_argument("--spread", action="store_true", help="also run from five other initial dt")
     args = ap.parse_args()
     t0 = time.perf_counter()
     warm_finger(ROOT, args.set)              # every kernel called once
@@ -58,17 +63,27 @@ def main():
           f" FDP max {summ['fdp_force_max_N']:.1f} N, excursion {summ['excursion_max_mm']:.2f} mm,"
           f" max penetration {summ['max_penetration_mm']:.4f} mm")
     if args.spread:
-        runs = [(1e-4, info)]
-        for dt in (0.7e-4, 1.5e-4):
+        runs = [(1e-4, info, summ)]
+        for dt in SPREAD_DT:
             o = Path(tempfile.mkdtemp(prefix="flexion_bench_"))
             run_flexion(ROOT, o, [*args.set, f"integrator.dt={dt}"])
-            runs.append((dt, json.loads((o / "run.json").read_text())))
-        for dt, r in runs:
-            print(f"initial dt {dt:.1e} s      {r['force_evaluations']:6d} evaluations, {r['steps']} steps, "
-                  f"{r.get('contact_stiffnesses', 0)} refreshes, {r['wall_time_s']:6.2f} s")
-        print(f"mean of the three         {np.mean([r['force_evaluations'] for _, r in runs]):8.0f} evaluations, "
-              f"{np.mean([r['wall_time_s'] for _, r in runs]):6.2f} s")
+            runs.append((dt, json.loads((o / "run.json").read_text()), json.loads((o / "summary.json").read_text())))
+        ref = summ.get("dip_at_pip_60_deg")
+        other = 0
+        for dt, r, sm in runs:
+            d60, f90 = sm.get("dip_at_pip_60_deg"), sm.get("fdp_force_at_pip_90_N")
+            off = ref is None or d60 is None or abs(d60 - ref) > 1.0
+            other += off
+            print(f"initial dt {dt:.2e} s     {r['force_evaluations']:6d} evaluations, {r['steps']} steps, "
+                  f"{r.get('contact_stiffnesses', 0)} refreshes, {r['wall_time_s']:6.2f} s; DIP at PIP 60 "
+                  f"{_num(d60)} deg, FDP at PIP 90 {_num(f90)} N{'  (another path)' if off else ''}")
+        print(f"mean of the {len(runs)}            {np.mean([r['force_evaluations'] for _, r, _ in runs]):8.0f} "
+              f"evaluations, {np.mean([r['wall_time_s'] for _, r, _ in runs]):6.2f} s; {other} of {len(runs)} "
+              "off the default run's path (DIP at PIP 60 more than 1 deg from it)")
 
+
+def _num(v):
+    return "-" if v is None else f"{v:.2f}"
 
 if __name__ == "__main__":
     main()
