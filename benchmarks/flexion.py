@@ -85,5 +85,6 @@ def main():
 def _num(v):
     return "-" if v is None else f"{v:.2f}"
 
+
 if __name__ == "__main__":
     main()

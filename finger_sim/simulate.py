@@ -13,6 +13,7 @@ import time
 
 import numpy as np
 
+from .contact.volume import STATUS_DEEP, STATUS_OVERFLOW
 from .integrator import Integrator, StepFailed
 from .quat import quat_to_mat
 
@@ -98,10 +99,10 @@ class Simulation:
                     f"t = {self.t:.6g} s: contact pair {name!r} ({names[m.pair_b1[p]]} - "
                     f"{names[m.pair_b2[p]]}) penetration {d:.4g} mm exceeds {lim['max_penetration']} mm",
                     self.t, names[m.pair_b1[p]], name)
-            if self.ev.pair_status[p] == 2:
+            if self.ev.pair_status[p] == STATUS_DEEP:
                 raise SimulationDiverged(f"t = {self.t:.6g} s: contact pair {name!r}: overlap region "
                                          "floods the mesh (deep penetration)", self.t, None, name)
-            if self.ev.pair_status[p] == 1:
+            if self.ev.pair_status[p] == STATUS_OVERFLOW:
                 raise SimulationDiverged(f"t = {self.t:.6g} s: contact pair {name!r}: incomplete overlap "
                                          "(more crossings or pieces than the kernel holds: deep penetration)",
                                          self.t, None, name)
