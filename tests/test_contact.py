@@ -199,6 +199,77 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
     assert reused >= 20 and rebuilt >= 4 and skipped > 0
 
 
+def test_cache_gaps_are_lower_bounds_at_their_reference_poses_and_spare_tests():
+    """Along a Newton-like path (a ball in its socket drifting, each pose visited with
+    micron jitter and six finite-difference nudges), every cached call equals the plain
+    descent bit for bit; every recorded pair's stored gap is at most its triangles' true
+    distance (python-fcl, exact triangle-triangle) at its reference pose; and re-basing a
+    tested pair's gap on the pose that tested it tests far fewer pairs than the recording's
+    gaps against the motion since the recording would."""
+    import fcl
+    from finger_sim.compile import primitive_mesh
+    from finger_sim.contact.volume import (CACHE_RING, MAX_PIECES, PIECE_COLS, SHIFT_X, SHIFT_Y, SHIFT_Z,
+                                           _cache_mode, new_leaf_cache, overlap_pieces)
+    from scipy.spatial.transform import Rotation
+    ball = ContactMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=3, radius=5.0))
+    sock = ContactMesh.from_trimesh(primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3,
+                                                    "subdivisions": 3}))
+    A, B = ball.arrays(), sock.arrays()
+    shift = np.array([SHIFT_X, SHIFT_Y, SHIFT_Z])
+    leaves, meta = new_leaf_cache(0.05)
+    rng = np.random.default_rng(3)
+    out, ref = np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros((MAX_PIECES, PIECE_COLS))
+    d0, d1 = np.zeros(8, np.int64), np.zeros(8, np.int64)
+    tested = by_recording = checked = 0
+    rec_gap = None
+
+    def tri_distance(ka, kb, R, t):
+        ta, tb = A[11][ka], B[11][kb]
+        pa = A[0][A[1][ta]]
+        pb = B[0][B[1][tb]] @ R.T + t
+        objs = []
+        for pts in (pa, pb):
+            m = fcl.BVHModel()
+            m.beginModel(3, 1)
+            m.addSubModel(pts, np.array([[0, 1, 2]]))
+            m.endModel()
+            objs.append(fcl.CollisionObject(m, fcl.Transform()))
+        return fcl.distance(objs[0], objs[1], fcl.DistanceRequest(), fcl.DistanceResult())
+
+    for k in range(12):
+        base_rv = np.array([0.0003, -0.0002, 0.0001]) * k
+        base_t = np.array([0.0006, -0.0003, 0.36 + 0.0002 * k])
+        for it in range(8):
+            rv, t = base_rv.copy(), base_t.copy()
+            if it < 2:
+                t += rng.normal(0, 0.002, 3)                  # Newton iterates about the pose
+            elif it >= 2:
+                j = it - 2                                    # one-sided nudges, one dof each
+                (t if j < 3 else rv)[j % 3] += 2e-4 if j < 3 else 4e-5
+            R = Rotation.from_rotvec(rv).as_matrix()
+            mode, moved = _cache_mode(A, B, R, t + shift, meta)
+            n0, s0 = overlap_pieces(A, B, R, t, 0, ref, d0, 0, *new_leaf_cache())
+            n1, s1 = overlap_pieces(A, B, R, t, 0, out, d1, 0, leaves, meta)
+            assert (n1, s1) == (n0, s0) and n0 >= 1
+            np.testing.assert_array_equal(out[:n1], ref[:n0])
+            nrec = int(meta[0])
+            if mode == 1:                                    # recorded now: the recording's gaps
+                rec_gap = leaves[:nrec, 2].copy()
+                assert np.all(leaves[:nrec, 3] == 0)
+                continue
+            tested += d1[7]
+            by_recording += int(np.sum(rec_gap <= math.ceil(moved * 1e6) + 1))
+            # the pairs this call re-based (reference = this call's ring slot): the stored gap
+            # is a lower bound of the distance now
+            mine = np.flatnonzero(leaves[:nrec, 3] == int(meta[CACHE_RING]))
+            for r in rng.choice(mine, size=min(25, len(mine)), replace=False):
+                ka, kb, g = leaves[r, 0], leaves[r, 1], leaves[r, 2]
+                assert g * 1e-6 <= tri_distance(ka, kb, R, t + shift) + 1e-9
+                checked += 1
+    assert checked > 500 and tested > 0
+    assert tested < 0.6 * by_recording
+
+
 @pytest.mark.parametrize("lumpy_is_b", [True, False])
 def test_cache_catches_a_far_lump_swinging_into_contact(lumpy_is_b):
     """A ball resting on a plate, with a small lump 0.1 mm above the plate 6.5 mm away (more

@@ -45,7 +45,11 @@ NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 -
 CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
-CACHE_META = 20         # [n recorded (-1 none), margin, R0 (9), t0 (3), box of B's recorded triangles (6)]
+CACHE_REFS = 8          # reference poses of the per-pair gaps: the recording's, and a ring of recent calls
+CACHE_RING = 20         # meta slot of the ring cursor; the poses (R 9, t 3 each) follow it
+CACHE_META = CACHE_RING + 1 + 12 * CACHE_REFS
+# meta: [n recorded (-1 none), margin, R0 (9), t0 (3), box of B's recorded triangles (6), ring cursor,
+#        CACHE_REFS reference poses (the first is the recording's)]
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
@@ -538,7 +542,7 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
 
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
-             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, moved):
+             cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, ref_nm, slot):
     """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
@@ -550,8 +554,12 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     it), with that separation (`_triangle_gap`); only the pairs the plain descent reaches
     are tested. CACHE_USE: no descent; of the first
     `ntris_in` recorded triangle pairs (a superset of the touching ones while B moved
-    < margin) those nearer than B has `moved` since are tested, in the same order, so the
-    result is the same as the plain descent's.
+    < margin) those nearer, at their reference pose, than B has moved since (`ref_nm`, nm,
+    from `_reference_motion`) are tested, in the same order, so the result is the same as
+    the plain descent's. Each tested pair's gap becomes the one its test finds (the box
+    gap, or the other triangle's distance from the plane that separates them; else 0) at
+    this call's pose, reference `slot`; an untested pair whose reference is `slot` (the
+    ring pose this call replaced) keeps its gap less the motion since.
     One loop takes the next triangle pair, from the list or from the leaf pair being
     walked, so the exact test exists once; everything is written out because a helper
     taking arrays costs reference counting per call in this loop.
@@ -590,7 +598,6 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     kc = 0
     nrec = 0
     grow = margin if build else 0.0
-    moved_nm = int(math.ceil(moved * 1e6)) + 1
     in_leaf = False                   # walking the triangle pairs of leaf pair (ia, ib)
     touching = True
     ka = 0
@@ -604,8 +611,14 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             if kc >= ntris_in:
                 break
             kc += 1
-            if tris[kc - 1, 2] > moved_nm:
-                continue    # farther apart than B has moved since the recording: cannot touch
+            ref = tris[kc - 1, 3]
+            if tris[kc - 1, 2] > ref_nm[ref]:
+                # farther apart than B has moved since the gap's reference pose: cannot touch
+                if ref == slot:       # that pose is replaced by this call's: rebase the gap
+                    tris[kc - 1, 2] -= ref_nm[ref]
+                continue
+            tris[kc - 1, 2] = 0       # tested here: the gap its test finds, at this pose
+            tris[kc - 1, 3] = slot
             ka = tris[kc - 1, 0]
             kb = tris[kc - 1, 1]
         elif in_leaf:
@@ -740,6 +753,10 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         ntest += 1
         if (abox[ka, 0] > tbox[kb, 3] or tbox[kb, 0] > abox[ka, 3] or abox[ka, 1] > tbox[kb, 4] or
                 tbox[kb, 1] > abox[ka, 4] or abox[ka, 2] > tbox[kb, 5] or tbox[kb, 2] > abox[ka, 5]):
+            if use:
+                tris[kc - 1, 2] = _gap_nm(max(abox[ka, 0] - tbox[kb, 3], tbox[kb, 0] - abox[ka, 3],
+                                              abox[ka, 1] - tbox[kb, 4], tbox[kb, 1] - abox[ka, 4],
+                                              abox[ka, 2] - tbox[kb, 5], tbox[kb, 2] - abox[ka, 5]))
             continue
         # --- exact test of the pair
         ax0, ay0, az0 = vA[i0, 0], vA[i0, 1], vA[i0, 2]
@@ -765,12 +782,16 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         da2 = (bx2 - ax0) * na0 + (by2 - ay0) * na1 + (bz2 - az0) * na2
         s0 = da0 < 0.0
         if s0 == (da1 < 0.0) and s0 == (da2 < 0.0):
+            if use:           # B's triangle lies wholly on one side of A's plane
+                tris[kc - 1, 2] = _gap_nm(min(abs(da0), abs(da1), abs(da2)))
             continue
         db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
         db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
         db2 = (ax2 - bx0) * nb0 + (ay2 - by0) * nb1 + (az2 - bz0) * nb2
         s1 = db0 < 0.0
         if s1 == (db1 < 0.0) and s1 == (db2 < 0.0):
+            if use:
+                tris[kc - 1, 2] = _gap_nm(min(abs(db0), abs(db1), abs(db2)))
             continue
         # edges of A's triangle through B's triangle, then B's through A's; corners go
         # through `tv` (scalars, no array views in this loop)
@@ -942,8 +963,9 @@ def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, box):
 
 @njit(cache=True)
 def _cache_store(B, tris, R, t, nrec, meta):
-    """Record the pose of the recording descent (or no recording, when it overflowed) and
-    the box, in B's frame, of B's recorded triangles (empty when none is)."""
+    """Record the pose of the recording descent (or no recording, when it overflowed), as
+    the reference pose of every recorded pair's gap, and the box, in B's frame, of B's
+    recorded triangles (empty when none is)."""
     if nrec < 0:
         meta[0] = -1.0
         return
@@ -956,8 +978,12 @@ def _cache_store(B, tris, R, t, nrec, meta):
     for i in range(3):
         meta[14 + i] = 0.0
         meta[17 + i] = 0.0
+    # reference pose 0 is the recording's; the ring of recent calls starts empty
+    meta[CACHE_RING] = 0.0
+    meta[CACHE_RING + 1:CACHE_RING + 13] = meta[2:14]
     first = True
     for k in range(nrec):
+        tris[k, 3] = 0
         tb = oB[tris[k, 1]]
         for e in range(3):
             v = fB[tb, e]
@@ -970,14 +996,54 @@ def _cache_store(B, tris, R, t, nrec, meta):
             first = False
 
 
+@njit(cache=True)
+def _reference_motion(R, t, meta, moved):
+    """(bound per reference pose, slot): nm bounds (rounded up, + 1) on how far any recorded
+    triangle of B has moved since each of the cache's reference poses (the recording's:
+    `moved` from `_cache_mode`; the ring's: over the box of B's recorded triangles), and the
+    ring slot this call's pose replaces (stored here). A recorded pair whose gap, at its
+    reference pose, exceeds that pose's bound cannot touch now; a pair this call tests gets
+    its gap as the test finds it, at this pose. In a Newton iteration or a finite-difference
+    refresh the pose moves by microns between calls, so a pair tested once is skipped until
+    the motion since then reaches its gap, instead of until the motion since the recording
+    does (half of all recorded pairs were tested at a 0.05 mm margin)."""
+    ref_nm = np.empty(CACHE_REFS, np.int64)
+    box = meta[14:20]
+    for j in range(CACHE_REFS):
+        if j == 0:
+            m = moved
+        else:
+            o = CACHE_RING + 1 + 12 * j
+            m = _corner_max(R[0, 0] - meta[o], R[0, 1] - meta[o + 1], R[0, 2] - meta[o + 2],
+                            R[1, 0] - meta[o + 3], R[1, 1] - meta[o + 4], R[1, 2] - meta[o + 5],
+                            R[2, 0] - meta[o + 6], R[2, 1] - meta[o + 7], R[2, 2] - meta[o + 8],
+                            t[0] - meta[o + 9], t[1] - meta[o + 10], t[2] - meta[o + 11], box)
+        ref_nm[j] = int(math.ceil(min(m, 1000.0) * 1e6)) + 1
+    slot = int(meta[CACHE_RING]) % (CACHE_REFS - 1) + 1
+    meta[CACHE_RING] = slot
+    o = CACHE_RING + 1 + 12 * slot
+    for i in range(3):
+        for j in range(3):
+            meta[o + 3 * i + j] = R[i, j]
+        meta[o + 9 + i] = t[i]
+    return ref_nm, slot
+
+
+@njit(cache=True, inline="always")
+def _gap_nm(g):
+    """A distance lower bound (mm) as stored: nm, rounded down."""
+    return int(min(g, 1000.0) * 1e6)
+
+
 def new_leaf_cache(margin=0.0, capacity=200000):
     """(tris, meta) for `overlap_pieces`: the recorded candidate triangle pairs of one mesh
-    pair (tri_order slots of A and B, and a lower bound of their distance in nm) and their
-    pose. margin (mm) 0 turns the cache off."""
+    pair (tri_order slots of A and B, a lower bound of their distance in nm, and the
+    reference pose, 0 to CACHE_REFS - 1 in meta, at which that bound holds) and the poses.
+    margin (mm) 0 turns the cache off."""
     meta = np.zeros(CACHE_META)
     meta[0] = -1.0
     meta[1] = margin
-    return np.zeros((capacity if margin > 0 else 1, 3), np.int32), meta
+    return np.zeros((capacity if margin > 0 else 1, 4), np.int32), meta
 
 
 @njit(cache=True, inline="always")
@@ -1219,9 +1285,13 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
     mode, moved = _cache_mode(A, B, R, t, meta)
+    if mode == CACHE_USE:
+        ref_nm, slot = _reference_motion(R, t, meta, moved)
+    else:
+        ref_nm, slot = np.zeros(CACHE_REFS, np.int64), 0
     npair, nx, ncr, nvisit, nleaf, status, nrec, ntest = _descend(
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
-        mode, leaves, int(meta[0]), meta[1], moved)
+        mode, leaves, int(meta[0]), meta[1], ref_nm, slot)
     if mode == CACHE_BUILD:
         _cache_store(B, leaves, R, t, nrec, meta)
     diag[0] = nvisit
