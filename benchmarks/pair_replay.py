@@ -9,7 +9,8 @@ once, to FILE (default /tmp/finger_pair_calls.pkl; reused when it exists), then 
 them through `contact.volume.overlap_pieces` with fresh caches, so the caches rebuild and
 are reused exactly as in the run. Printed per pair: microseconds per call that rebuilt its
 cache (`build`) and per call that reused it (`use`), triangle pairs tested per reused call,
-and the replay's total (best of --reps).
+and the replay's total (best of --reps). --margin: replay with another cache margin (the
+results are the same; only the cost changes).
 --against: another version of volume.py (`git show REV:finger_sim/contact/volume.py > old.py`),
 replayed alternately with the package's; reports how many calls give results that are not bit-equal
 (0 means the flexion takes the same path), the largest difference, and both totals.
@@ -100,6 +101,7 @@ def main():
     ap.add_argument("--calls", default=str(Path(tempfile.gettempdir()) / "finger_pair_calls.pkl"))
     ap.add_argument("--against", default=None)
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--margin", type=float, default=None, help="cache margin (mm) instead of the run's")
     args = ap.parse_args()
     path = Path(args.calls)
     if path.exists():
@@ -108,6 +110,8 @@ def main():
     else:
         print(f"recording the pair calls of a default flexion to {path} ...")
         data = record(path)
+    if args.margin is not None:
+        data["margins"] = {k: args.margin for k in data["margins"]}
     import finger_sim.contact.volume as V
     from finger_sim.compile import compile_scene
     from finger_sim.finger.builder import load_finger

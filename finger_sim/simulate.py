@@ -72,7 +72,29 @@ class Simulation:
             L += Iw @ self.w[b] + self.m.body_mass[b] * np.cross(self.x[b] - about, self.v[b])
         return L
 
+    def _all_well(self):
+        """Whether check() passes, in a few whole-array tests (it runs every step; its
+        per-body loop cost ~100 us). Same conditions as check()'s."""
+        m, lim = self.m, self.m.limits
+        fb = m.free_bodies
+        ev = self.ev
+        if len(fb):
+            x, v = self.x[fb], self.v[fb]
+            if not (np.isfinite(x).all() and np.isfinite(self.q[fb]).all() and np.isfinite(v).all()
+                    and np.isfinite(self.w[fb]).all() and np.isfinite(ev.f[fb]).all()
+                    and np.isfinite(ev.tau[fb]).all()):
+                return False
+            if np.abs(x).max() > lim["box"] or np.sqrt((v * v).sum(axis=1)).max() > lim["max_speed"]:
+                return False
+        if len(m.pair_names) and (np.any(ev.pair_depth > lim["max_penetration"])
+                                  or np.any(ev.pair_status == STATUS_DEEP)
+                                  or np.any(ev.pair_status == STATUS_OVERFLOW)):
+            return False
+        return bool(np.isfinite(ev.elem_tension).all())
+
     def check(self):
+        if self._all_well():
+            return
         m, lim = self.m, self.m.limits
         names = m.body_names
         for b in m.free_bodies:
