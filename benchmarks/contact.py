@@ -1,11 +1,14 @@
 """Contact cost: the condyle-in-socket pair (ball ~5k triangles, socket ~10k, 0.05 mm
 overlap). Prints the median microseconds of one `overlap_pieces` evaluation (full tree
 descent, and with the descent cache of an earlier call reused, recorded 0.002 and 0.02 mm
-away; exact overlap, the default, and the older 48 x 48 column grid) and, in the same run, of one python-fcl
-all-contacts collide() on the same pair.
+away: the first call there, and calls repeated there, whose tested pairs' gaps the first one
+re-based; exact overlap, the default, and the older 48 x 48 column grid) and, in the same
+run, of one python-fcl all-contacts collide() on the same pair.
 
     python benchmarks/contact.py
 """
+
+import time
 
 import fcl
 import numpy as np
@@ -34,17 +37,32 @@ def main():
         t = np.array([0.0, 0.0, -z])        # socket frame origin in the ball frame
         for grid in (0, 48):
             us = median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *new_leaf_cache()))
-            cached = []
+            cached, first = [], []
             for moved in (0.002, 0.02):      # mm the socket moved since the cache was recorded
                 cache = new_leaf_cache(0.05)
                 overlap_pieces(aa, bb, np.eye(3), t + [moved, 0, 0], grid, out, diag, 0, *cache)  # records
+                nrec = int(cache[1][0])
+                snap = cache[0][:nrec].copy(), cache[1].copy()
+                # the first call at the new pose: gaps as recorded (restored before each call)
+                ts = []
+                for _ in range(51):
+                    cache[0][:nrec] = snap[0]
+                    cache[1][:] = snap[1]
+                    t0 = time.perf_counter()
+                    overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache)
+                    ts.append(time.perf_counter() - t0)
+                first.append((1e6 * float(np.median(ts[1:])), int(diag[7])))
+                # calls repeated at that pose (Newton iterates): the tested pairs' gaps are
+                # re-based on it, so only the touching ones are tested again
                 cached.append(median_us(lambda: overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache)))
             overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *cache)
             tested = diag[7]
             overlap_pieces(aa, bb, np.eye(3), t, grid, out, diag, 0, *new_leaf_cache())
             print(f"overlap {overlap:.2f} mm, {'exact' if grid == 0 else f'grid {grid}':>7s}: {us:8.1f} us per "
-                  f"evaluation; descent cache reused {cached[0]:7.1f} us (moved 0.002 mm), {cached[1]:7.1f} us "
-                  f"(0.02 mm: {tested} of {int(cache[1][0])} recorded triangle pairs tested); "
+                  f"evaluation; descent cache reused, first call after a move of 0.002 / 0.02 mm "
+                  f"{first[0][0]:7.1f} / {first[1][0]:7.1f} us ({first[0][1]} / {first[1][1]} pairs tested), "
+                  f"repeated there {cached[0]:7.1f} / {cached[1]:7.1f} us "
+                  f"({tested} of {int(cache[1][0])} recorded triangle pairs tested); "
                   f"V = {out[0, 0]:.7f} mm^3, x = {out[0, 13]:.5f} mm, node pairs {diag[0]}, leaf pairs {diag[1]}, "
                   f"crossing pairs {diag[2]}, local tris {diag[6]}")
     ma = fcl_bvh(ball.vertices, ball.faces)
