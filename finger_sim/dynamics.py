@@ -105,30 +105,12 @@ def contact_caches(model):
     return [new_leaf_cache(model.integrator["cache_margin"]) for _ in model.pair_names]
 
 
-_PAIR_ARGS: dict = {}     # id(model) -> (model, per-pair law arguments)
-
-
-def _pair_args(model, p):
-    """Pair p's (body 1, body 2, K, e, C, mu, v_s, grid, normal mode, d_max) as Python
-    scalars, gathered once per model: indexing ten model arrays on every call cost more than
-    a cached overlap's descent filter."""
-    hit = _PAIR_ARGS.get(id(model))
-    if hit is None or hit[0] is not model:
-        m = model
-        hit = (model, [(int(m.pair_b1[k]), int(m.pair_b2[k]), float(m.pair_k[k]), float(m.pair_e[k]),
-                        float(m.pair_c[k]), float(m.pair_mu[k]), float(m.pair_vt[k]), int(m.pair_grid[k]),
-                        int(m.pair_normal[k]), float(m.pair_dmax[k]))
-                       for k in range(len(m.pair_names))])
-        _PAIR_ARGS.clear()        # one model at a time in practice; no stale entries kept
-        _PAIR_ARGS[id(model)] = hit
-    return hit[1][p]
-
-
 def pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces_out, cache=None):
     """Contact pair p's loads added into f, tau with the model's law parameters;
     returns pair_contact's (npieces, status, force N, depth mm, volume mm^3, energy N mm)."""
-    i1, i2, K, e, C, mu, vs, grid, normal, dmax = _pair_args(model, p)
-    leaves, meta = cache if cache is not None else _NO_CACHE
-    bm = model.body_mesh
-    return pair_contact(mesh_arrays[bm[i1]], mesh_arrays[bm[i2]], i1, i2, K, e, C, mu, vs, grid, normal, dmax,
-                        x, rot, v, w, f, tau, pieces_out, leaves, meta)
+    m = model
+    i1, i2 = m.pair_b1[p], m.pair_b2[p]
+    return pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
+                        m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
+                        m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, rot, v, w, f, tau, pieces_out,
+                        *(cache if cache is not None else _NO_CACHE))
