@@ -85,6 +85,36 @@ def test_leaving_the_box_names_the_body():
     assert ei.value.t == pytest.approx(0.1, abs=2e-3)     # 10 mm at 100 mm/s
 
 
+B = 2          # the ball in impact_scene (0 is the world, 1 the fixed floor)
+
+
+@pytest.mark.parametrize("spoil, words", [
+    (lambda s: s.x.__setitem__((B, 0), 1e4), "left the bounding box"),
+    (lambda s: s.v.__setitem__((B, 1), 1e9), "speed"),
+    (lambda s: s.q.__setitem__((B, 2), np.nan), "is not finite"),
+    (lambda s: s.w.__setitem__((B, 0), np.inf), "is not finite"),
+    (lambda s: s.ev.f.__setitem__((B, 0), np.nan), "load on body"),
+    (lambda s: s.ev.tau.__setitem__((B, 2), -np.inf), "load on body"),
+    (lambda s: s.ev.pair_depth.__setitem__(0, 1.0), "penetration"),
+    (lambda s: s.ev.pair_status.__setitem__(0, 2), "floods the mesh"),
+    (lambda s: s.ev.pair_status.__setitem__(0, 1), "incomplete overlap"),
+    (lambda s: s.ev.elem_tension.__setitem__(0, np.nan), "tension is not finite"),
+])
+def test_check_stops_on_every_condition(spoil, words):
+    """check() first passes a healthy state in a few whole-array tests; each condition it
+    checks body by body must still stop the run, with its message."""
+    scene = impact_scene()
+    scene["elements"] = oscillator_scene()["elements"]
+    scene["elements"]["s"]["points"][1]["body"] = "ball"
+    sim = Simulation(model_of(scene))
+    assert sim.m.body_names[B] == "ball"
+    sim.check()                                   # healthy: passes
+    spoil(sim)
+    with pytest.raises(SimulationDiverged) as ei:
+        sim.check()
+    assert words in str(ei.value)
+
+
 def test_nan_state_names_the_body(monkeypatch):
     """A NaN that reaches the state (here injected into the step result) stops the run
     at once and names the body."""
