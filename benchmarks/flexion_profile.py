@@ -29,6 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from _timing import run_flexion, warm_finger  # noqa: E402
+from finger_sim.contact.volume import CACHE_RING  # noqa: E402
 
 
 def main():
@@ -55,9 +56,10 @@ def main():
 
     def pair_loads_timed(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces, cache=None):
         t0 = time.perf_counter()      # the bookkeeping counts with the pair, not the caller
-        recorded = None if cache is None else cache[1].copy()
+        recorded = None if cache is None else cache[1][:CACHE_RING].copy()   # count, margin, pose, box
         out = pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces, cache)
-        kind = "no cache" if cache is None else ("build" if not np.array_equal(recorded, cache[1]) else "use")
+        rebuilt = cache is not None and not np.array_equal(recorded, cache[1][:CACHE_RING])
+        kind = "no cache" if cache is None else ("build" if rebuilt else "use")
         key = ("pair", model.pair_names[p], kind, "refresh" if where[-1] == "refresh" else "residual")
         seconds[key] += time.perf_counter() - t0
         calls[key] += 1
