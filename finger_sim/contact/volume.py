@@ -192,11 +192,14 @@ def _axis_gap(ux, uy, uz, p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
 
 @njit(cache=True, inline="always")
 def _edge_axes_gap(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
-                   q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, nx, ny, nz):
+                   q0x, q0y, q0z, q1x, q1y, q1z, q2x, q2y, q2z, nx, ny, nz, stop):
     """Largest gap between triangles p and q along the in-plane edge normals n x edge of p
-    (unit normal n): a lower bound of their distance (projection is 1-Lipschitz)."""
+    (unit normal n): a lower bound of their distance (projection is 1-Lipschitz). Returns
+    as soon as it exceeds `stop` (then only that it does matters)."""
     g = 0.0
     for k in range(3):
+        if g > stop:
+            return g
         if k == 0:
             ex, ey, ez = p1x - p0x, p1y - p0y, p1z - p0z
         elif k == 1:
@@ -211,19 +214,25 @@ def _edge_axes_gap(p0x, p0y, p0z, p1x, p1y, p1z, p2x, p2y, p2z,
 
 @njit(cache=True, inline="always")
 def _triangle_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, bx0, by0, bz0, bx1, by1, bz1,
-                  bx2, by2, bz2, na0, na1, na2, nb0, nb1, nb2, g_a):
+                  bx2, by2, bz2, na0, na1, na2, nb0, nb1, nb2, g_a, stop):
     """Lower bound of the distance between triangles a (normal na) and b (normal nb): the
     largest separation along the two normals and the six in-plane edge normals. A pair this
     far apart cannot touch while B moves less than that; conforming surfaces overlap along
     their normals, so interior pairs of a contact patch are told apart by the edge axes.
     g_a: the separation along na, which the caller has from b's distances to a's plane.
+    Returns as soon as the bound exceeds `stop` (the recording's margin: such a pair is
+    not recorded, so its exact bound is not needed; 3 in 8 of a build's pairs).
     Scalars in (array views per call cost half of a descent-cache recording)."""
     g = max(g_a, _axis_gap(nb0, nb1, nb2, ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
                            bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2))
+    if g > stop:
+        return g
     g = max(g, _edge_axes_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2,
-                              bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2, na0, na1, na2))
+                              bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2, na0, na1, na2, stop))
+    if g > stop:
+        return g
     return max(g, _edge_axes_gap(bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2,
-                                 ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, nb0, nb1, nb2))
+                                 ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, nb0, nb1, nb2, stop))
 
 
 @njit(cache=True, inline="always")
@@ -740,7 +749,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                     vA[i0, 0], vA[i0, 1], vA[i0, 2], vA[i1, 0], vA[i1, 1], vA[i1, 2],
                     vA[i2, 0], vA[i2, 1], vA[i2, 2], vb[j0, 0], vb[j0, 1], vb[j0, 2],
                     vb[j1, 0], vb[j1, 1], vb[j1, 2], vb[j2, 0], vb[j2, 1], vb[j2, 2],
-                    na0, na1, na2, tnrm[kb, 0], tnrm[kb, 1], tnrm[kb, 2], g_a)
+                    na0, na1, na2, tnrm[kb, 0], tnrm[kb, 1], tnrm[kb, 2], g_a, grow)
                 if gap <= grow:     # else beyond the margin along a separating axis
                     tris[nrec, 0] = ka
                     tris[nrec, 1] = kb
