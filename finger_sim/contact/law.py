@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, 32)
+# changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, 33)
 from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
 
 

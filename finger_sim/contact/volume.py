@@ -45,11 +45,11 @@ NORMAL_SMOOTH = 1      # n from interpolated vertex normals at P1, P2; x = (P2 -
 CACHE_OFF = 0           # descent cache modes of _descend
 CACHE_BUILD = 1
 CACHE_USE = 2
-CACHE_REFS = 8          # reference poses of the per-pair gaps: the recording's, and a ring of recent calls
-CACHE_RING = 20         # meta slot of the ring cursor; the poses (R 9, t 3 each) follow it
-CACHE_META = CACHE_RING + 1 + 12 * CACHE_REFS
-# meta: [n recorded (-1 none), margin, R0 (9), t0 (3), box of B's recorded triangles (6), ring cursor,
-#        CACHE_REFS reference poses (the first is the recording's)]
+CACHE_REFS = 8          # reference poses of the per-pair gaps: 0 the recording's, 1-7 a ring of recent calls
+CACHE_RING = 20         # meta slot of the ring cursor; the ring's poses (R 9, t 3 each) follow it
+CACHE_META = CACHE_RING + 1 + 12 * (CACHE_REFS - 1)
+# meta: [n recorded (-1 none), margin, R0 (9), t0 (3) (reference pose 0), box of B's recorded
+#        triangles (6), ring cursor, reference poses 1 to CACHE_REFS - 1]
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
@@ -233,6 +233,12 @@ def _triangle_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, bx0, by0, bz0, bx
         return g
     return max(g, _edge_axes_gap(bx0, by0, bz0, bx1, by1, bz1, bx2, by2, bz2,
                                  ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, nb0, nb1, nb2, stop))
+
+
+@njit(cache=True, inline="always")
+def _gap_nm(g):
+    """A distance lower bound (mm) as stored: nm, rounded down."""
+    return int(min(g, 1000.0) * 1e6)
 
 
 @njit(cache=True, inline="always")
@@ -753,7 +759,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                 if gap <= grow:     # else beyond the margin along a separating axis
                     tris[nrec, 0] = ka
                     tris[nrec, 1] = kb
-                    tris[nrec, 2] = int(gap * 1e6)     # nm, rounded down: still a lower bound
+                    tris[nrec, 2] = _gap_nm(gap)
                     nrec += 1
             else:
                 nrec = -1
@@ -987,9 +993,7 @@ def _cache_store(B, tris, R, t, nrec, meta):
     for i in range(3):
         meta[14 + i] = 0.0
         meta[17 + i] = 0.0
-    # reference pose 0 is the recording's; the ring of recent calls starts empty
-    meta[CACHE_RING] = 0.0
-    meta[CACHE_RING + 1:CACHE_RING + 13] = meta[2:14]
+    meta[CACHE_RING] = 0.0      # the ring of recent calls starts empty
     first = True
     for k in range(nrec):
         tris[k, 3] = 0
@@ -1022,7 +1026,7 @@ def _reference_motion(R, t, meta, moved):
         if j == 0:
             m = moved
         else:
-            o = CACHE_RING + 1 + 12 * j
+            o = CACHE_RING + 1 + 12 * (j - 1)
             m = _corner_max(R[0, 0] - meta[o], R[0, 1] - meta[o + 1], R[0, 2] - meta[o + 2],
                             R[1, 0] - meta[o + 3], R[1, 1] - meta[o + 4], R[1, 2] - meta[o + 5],
                             R[2, 0] - meta[o + 6], R[2, 1] - meta[o + 7], R[2, 2] - meta[o + 8],
@@ -1030,18 +1034,12 @@ def _reference_motion(R, t, meta, moved):
         ref_nm[j] = int(math.ceil(min(m, 1000.0) * 1e6)) + 1
     slot = int(meta[CACHE_RING]) % (CACHE_REFS - 1) + 1
     meta[CACHE_RING] = slot
-    o = CACHE_RING + 1 + 12 * slot
+    o = CACHE_RING + 1 + 12 * (slot - 1)
     for i in range(3):
         for j in range(3):
             meta[o + 3 * i + j] = R[i, j]
         meta[o + 9 + i] = t[i]
     return ref_nm, slot
-
-
-@njit(cache=True, inline="always")
-def _gap_nm(g):
-    """A distance lower bound (mm) as stored: nm, rounded down."""
-    return int(min(g, 1000.0) * 1e6)
 
 
 def new_leaf_cache(margin=0.0, capacity=200000):
