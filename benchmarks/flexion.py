@@ -9,10 +9,12 @@ timed run. Peak memory is the process's maximum resident set size.
 2e-4 s against the default 1e-4) and prints each run's evaluations, wall time, DIP angle at
 PIP 60 and FDP force at PIP 90, with the means. The path across the faceted force's kinks
 is chaotic: a change that moves the force in its last bits moves one run's evaluation count
-by up to 20 % (5.7k-7.4k on one commit), so compare commits on the mean. A sloppier
-integration can also send a run down another path of the flexion (the DIP lagging: 33 deg
-at PIP 60 instead of 59); the last line counts those, and a setting that makes any is not
-an improvement.
+by up to 20 % (5.7k-7.4k on one commit), so compare commits on the mean. A run can also go
+down another path of the flexion (the DIP palmar plate catching: DIP 33 deg at PIP 60
+instead of 59; README); the last line counts those. A sloppier integration makes them more
+often, but so, now and then, does a change to the force's last bits alone (1 of 6 runs
+once), so an off-path run says more about a setting than about a bit-level kernel change
+(check those with pair_replay.py --against).
 """
 from __future__ import annotations
 

@@ -51,7 +51,8 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # 33 deg at PIP 60); with it 18 of 18 stay on this one, at 4.5k force evaluations on average
 # against 5.7k (stall_tol 0), curves within the initial-dt spread (F at PIP 90 23.8-24.9 N).
 # Looser is not free: residual_tol 4, or stopping Newton at the first non-descent within
-# stall_tol, sent some runs down the other branch too.
+# stall_tol, sent some runs down the other branch too. (That branch is the DIP plate catching,
+# and a change to the force's last bits alone reaches it now and then: README.)
 integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
              residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2, stall_tol: 4.0,
