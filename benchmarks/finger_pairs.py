@@ -51,7 +51,7 @@ def main():
         if args.state:
             np.savez(args.state, t=t, x=x, q=q, v=v, w=w)
     ev = s.ev
-    arrays = s.integ.mesh_arrays
+    arrays = s.integ.mesh_packs
     evaluate(m, t, x, q, v, w, ev, arrays)   # fills ev.rot
     total = total_c = 0.0
     caches = contact_caches(m)

@@ -39,13 +39,13 @@ def record(path):
     calls, caches = [], {}
     orig = D.pair_loads
 
-    def logged(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces, cache=None):
+    def logged(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache=None):
         i1, i2 = model.pair_b1[p], model.pair_b2[p]
         key = None
         if cache is not None:
             key = caches.setdefault(id(cache[1]), (len(caches), float(cache[1][1])))[0]
         calls.append((int(p), key, rot[i1].T @ rot[i2], rot[i1].T @ (x[i2] - x[i1])))
-        return orig(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces, cache)
+        return orig(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache)
 
     D.pair_loads = logged
     try:
@@ -118,7 +118,7 @@ def main():
     from finger_sim.simulate import Simulation
     from finger_sim.spec import validate_scene
     m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml"), "finger"))
-    arrays = Simulation(m).integ.mesh_arrays
+    arrays = [mm.arrays() for mm in m.meshes]
     pairs = [(arrays[m.body_mesh[m.pair_b1[p]]], arrays[m.body_mesh[m.pair_b2[p]]]) for p in range(len(m.pair_names))]
     normal = [int(k) for k in m.pair_normal]
     kernels = [("package", V)] + ([(args.against, load_kernel(args.against))] if args.against else [])

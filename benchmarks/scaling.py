@@ -69,7 +69,7 @@ def main():
         m = pushed_model(d)
         ev = Evaluation(m)
         rotations(m.body_q0, ev.rot)
-        arrays = [mm.arrays() for mm in m.meshes]
+        arrays = [mm.packed for mm in m.meshes]
         x, v, w = m.body_x0, np.zeros_like(m.body_x0), np.zeros_like(m.body_x0)
         out = []
         for pn in ("pip", "dip"):

@@ -61,7 +61,7 @@ def time_functions(model, t, ev):
         ev.pf_mag[i] = np.interp(t, tab[:, 0], tab[:, 1])
 
 
-def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None, caches=None):
+def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
     """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports). caches: one
     descent cache per contact pair (contact_caches), or None."""
     m = model
@@ -86,10 +86,10 @@ def evaluate(model, t, x, q, v, w, ev, mesh_arrays=None, caches=None):
                      m.joint_c, m.joint_cr, m.joint_drive, ev.drive_value,
                      x, q, ev.rot, v, w, ev.f, ev.tau,
                      ev.joint_pos, ev.joint_force, ev.joint_err_lin, ev.joint_err_rot)
-    if mesh_arrays is None:
-        mesh_arrays = [mm.arrays() for mm in m.meshes]
+    if mesh_packs is None:
+        mesh_packs = [mm.packed for mm in m.meshes]
     for p in range(len(m.pair_names)):
-        res = pair_loads(m, p, mesh_arrays, x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p],
+        res = pair_loads(m, p, mesh_packs, x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p],
                          caches[p] if caches is not None else None)
         (ev.pair_npieces[p], ev.pair_status[p], ev.pair_force[p], ev.pair_depth[p],
          ev.pair_volume[p], ev.pair_energy[p]) = res
@@ -105,12 +105,12 @@ def contact_caches(model):
     return [new_leaf_cache(model.integrator["cache_margin"]) for _ in model.pair_names]
 
 
-def pair_loads(model, p, mesh_arrays, x, rot, v, w, f, tau, pieces_out, cache=None):
+def pair_loads(model, p, mesh_packs, x, rot, v, w, f, tau, pieces_out, cache=None):
     """Contact pair p's loads added into f, tau with the model's law parameters;
     returns pair_contact's (npieces, status, force N, depth mm, volume mm^3, energy N mm)."""
     m = model
     i1, i2 = m.pair_b1[p], m.pair_b2[p]
-    return pair_contact(mesh_arrays[m.body_mesh[i1]], mesh_arrays[m.body_mesh[i2]], i1, i2,
+    return pair_contact(mesh_packs[m.body_mesh[i1]], mesh_packs[m.body_mesh[i2]], i1, i2,
                         m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
                         m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, rot, v, w, f, tau, pieces_out,
                         *(cache if cache is not None else _NO_CACHE))

@@ -104,7 +104,7 @@ class Integrator:
             for k, b in enumerate(self.free):
                 rad = body_radius(model, b)
                 self._move_lim[6 * k + 3:6 * k + 6] = MAX_MOVE / rad if rad > 0.0 else np.inf
-        self.mesh_arrays = [mm.arrays() for mm in model.meshes]
+        self.mesh_packs = [mm.packed for mm in model.meshes]
         self.caches = contact_caches(model)
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
@@ -132,7 +132,7 @@ class Integrator:
 
     def evaluate(self, t, x, q, v, w, ev=None):
         self.n_eval += 1
-        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_arrays, self.caches)
+        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_packs, self.caches)
 
     def _trial(self, state, dt, u_new):
         """Positions and velocities at the end of the step for new velocities u_new."""
@@ -177,7 +177,7 @@ class Integrator:
             a = self.assembler
             K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
                         - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
-            K_fd = contact_stiffness(self.m, self.mesh_arrays, a.col, self.ndof, x, q, self.ev.pair_depth,
+            K_fd = contact_stiffness(self.m, self.mesh_packs, a.col, self.ndof, x, q, self.ev.pair_depth,
                                      caches=self.caches, pieces=self.ev.pair_pieces,
                                      npieces=self.ev.pair_npieces)
             self.n_contact_fd += 1

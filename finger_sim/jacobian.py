@@ -52,7 +52,7 @@ def _second_body_columns(K, w0, c1, c2, r):
         K[:, c2 + 3 + k] = -turn[:, k] - D1t @ er[:, k] - D1r[:, k]
 
 
-def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False,
+def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False,
                       pieces=None, npieces=None):
     """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
     finite differences of each pair alone (6 per free body of the pair), d = (COM
@@ -87,7 +87,7 @@ def contact_stiffness(model, mesh_arrays, col, ndof, x, q, depth, step=FD_STEP, 
             f = np.zeros_like(x)
             tau = np.zeros_like(x)
             # at rest: no damping or friction force whatever the pair's C and mu
-            pair_loads(m, p, mesh_arrays, xx, rr, zero, zero, f, tau, scratch,
+            pair_loads(m, p, mesh_packs, xx, rr, zero, zero, f, tau, scratch,
                        caches[p] if caches is not None else None)
             return packed(f, tau)
 

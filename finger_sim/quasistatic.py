@@ -124,7 +124,7 @@ class QuasiStaticSimulation(Simulation):
         self.stab_force_max = max(self.stab_force_max, self.stab_force)
 
     def _contact_stiffness(self, x, q):
-        return contact_stiffness(self.m, self.integ.mesh_arrays, self.integ.assembler.col, self.ndof,
+        return contact_stiffness(self.m, self.integ.mesh_packs, self.integ.assembler.col, self.ndof,
                                  x, q, self.ev.pair_depth, caches=self.integ.caches)
 
     def _metric(self, q):

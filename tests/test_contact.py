@@ -481,3 +481,21 @@ def test_coincident_faces_and_shared_vertices_give_the_exact_box_overlap(offset)
     assert len(pieces) == 1
     assert V == pytest.approx(np.prod(hi - lo), rel=1e-9)
     assert np.linalg.norm(pieces[0].centroid - 0.5 * (lo + hi)) < 1e-9
+
+
+def test_packed_mesh_unpacks_to_the_tuple_form_in_the_same_memory():
+    """law.pair_contact takes each mesh packed (6 arrays, not 40, for numba's per-call
+    unboxing); the kernel's unpacked views must be the tuple form's arrays themselves: same
+    dtype, shape and memory, scratch included, so both forms share the working memory."""
+    from finger_sim.contact.geometry import MESH_FIELDS, SCRATCH_FIELDS, unpack_mesh
+    mesh = ContactMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=2, radius=2.0))
+    tup = mesh.arrays()
+    got = unpack_mesh(*mesh.packed)
+    assert len(got) == len(MESH_FIELDS) and len(got[-1]) == len(SCRATCH_FIELDS)
+    pairs = list(zip(MESH_FIELDS[:-1], tup[:-1], got[:-1])) + list(zip(SCRATCH_FIELDS, tup[-1], got[-1]))
+    for name, a, b in pairs:
+        assert (a.dtype, a.shape) == (b.dtype, b.shape), name
+        assert a.__array_interface__["data"][0] == b.__array_interface__["data"][0], name
+    # and writes through one form are seen by the other (the scratch's generation counter)
+    got[-1][0][0] += 7
+    assert tup[-1][0][0] == got[-1][0][0]

@@ -59,7 +59,7 @@ def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket()
     # a 3 um secant spans the facet-scale kinks: at 1 um the entries read 34-37 N/mm and
     # depend on which of two equidistant facets the closest-point search picks at this
     # symmetric pose (a 1e-15 change of the centroid flips it); at 0.05 um 77 N/mm
-    K = contact_stiffness(m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth, step=3e-3)
+    K = contact_stiffness(m, sim.integ.mesh_packs, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth, step=3e-3)
     c = a.col[b]
     lateral = F / (0.3 + sim.ev.pair_depth[0])
     assert K[c, c] == pytest.approx(lateral, rel=0.1)
@@ -90,7 +90,7 @@ def test_contact_stiffness_of_two_free_bodies_from_one_bodys_differences():
     sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
     assert sim.ev.pair_force[0] > 1.0
     a = JacobianAssembler(m, m.free_bodies)
-    args = (m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth)
+    args = (m, sim.integ.mesh_packs, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth)
     K_full = contact_stiffness(*args, step=1e-5, full=True)
     K = contact_stiffness(*args, step=1e-5)
     c2 = a.col[m.pair_b2[0]]
@@ -115,7 +115,7 @@ def test_contact_stiffness_from_the_reported_pieces_is_the_recomputed_one():
     static = m.pair_k[0] * ev.pair_pieces[0, 0, 13] ** m.pair_e[0]
     assert ev.pair_pieces[0, 0, 15] > static + 0.01         # the evaluation's force was damped
     a = JacobianAssembler(m, m.free_bodies)
-    args = (m, sim.integ.mesh_arrays, a.col, a.ndof, sim.x, sim.q, ev.pair_depth)
+    args = (m, sim.integ.mesh_packs, a.col, a.ndof, sim.x, sim.q, ev.pair_depth)
     K_new = contact_stiffness(*args, step=1e-4)
     K_rep = contact_stiffness(*args, step=1e-4, pieces=ev.pair_pieces, npieces=ev.pair_npieces)
     assert np.abs(K_new).max() > 100.0

@@ -34,7 +34,7 @@ def test_a_step_taken_with_its_best_iterate_reports_that_iterate_s_own_loads():
         if sim.forced == forced:
             continue
         ev = Evaluation(m)
-        evaluate(m, sim.t, sim.x, sim.q, sim.v, sim.w, ev, sim.integ.mesh_arrays)
+        evaluate(m, sim.t, sim.x, sim.q, sim.v, sim.w, ev, sim.integ.mesh_packs)
         for name in ("f", "tau", "pair_force", "pair_depth", "pair_volume", "pair_pieces"):
             np.testing.assert_array_equal(getattr(sim.ev, name), getattr(ev, name), err_msg=name)
         checked += 1

@@ -79,6 +79,67 @@ def new_scratch(nv: int, nf: int, nn: int) -> tuple:
             np.zeros(cap, np.int8), np.zeros(cap, np.int64), np.zeros(cap, np.int64))
 
 
+# Packed form of a mesh for the kernels called from Python once per contact pair and force
+# evaluation (law.pair_contact): numba unboxes every array argument on each call, ~0.2 us
+# apiece, and a mesh is 40 arrays (17 + its scratch), so a pair call cost ~17 us before it
+# did anything. Packed, each mesh is 6 arrays: its fields back to back in one buffer per
+# dtype, the fields as views of them (the same memory the tuple form `arrays()` holds).
+PACK_DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8))
+
+
+def pack_arrays(arrays) -> tuple:
+    """(views, buffers, layout): `arrays` copied back to back into one buffer per dtype of
+    PACK_DTYPES, the views of them in the same order, and layout (n, 2) int64: each array's
+    offset in its buffer and its first dimension."""
+    sizes = [0] * len(PACK_DTYPES)
+    layout = np.zeros((len(arrays), 2), np.int64)
+    for k, a in enumerate(arrays):
+        d = PACK_DTYPES.index(a.dtype)
+        layout[k] = sizes[d], a.shape[0]
+        sizes[d] += a.size
+    buffers = tuple(np.zeros(n, dt) for n, dt in zip(sizes, PACK_DTYPES))
+    views = []
+    for k, a in enumerate(arrays):
+        buf = buffers[PACK_DTYPES.index(a.dtype)]
+        v = buf[layout[k, 0]:layout[k, 0] + a.size].reshape(a.shape)
+        v[...] = a
+        views.append(v)
+    return tuple(views), buffers, layout
+
+
+@njit(cache=True, inline="always")
+def _vec(buf, lay, k):
+    return buf[lay[k, 0]:lay[k, 0] + lay[k, 1]]
+
+
+@njit(cache=True, inline="always")
+def _rows(buf, lay, k, m):
+    return buf[lay[k, 0]:lay[k, 0] + lay[k, 1] * m].reshape((lay[k, 1], m))
+
+
+@njit(cache=True, inline="always")
+def _frames(buf, lay, k):
+    return buf[lay[k, 0]:lay[k, 0] + lay[k, 1] * 9].reshape((lay[k, 1], 3, 3))
+
+
+@njit(cache=True)
+def unpack_mesh(fs, js, fw, jw, bw, lay):
+    """The tuple `ContactMesh.arrays()` (MESH_FIELDS, scratch in SCRATCH_FIELDS order) from
+    the packed form `ContactMesh.packed`: float64 / int64 buffers of the fixed arrays, float64
+    / int64 / int8 buffers of the scratch, layout rows in that order (tests check the two
+    forms are the same memory)."""
+    scratch = (_vec(jw, lay, 17), _vec(bw, lay, 18), _vec(jw, lay, 19), _vec(jw, lay, 20),
+               _vec(jw, lay, 21), _rows(fw, lay, 22, 3), _vec(jw, lay, 23), _rows(fw, lay, 24, 6),
+               _rows(fw, lay, 25, 3), _vec(jw, lay, 26), _vec(bw, lay, 27), _vec(jw, lay, 28),
+               _rows(fw, lay, 29, 3), _frames(fw, lay, 30), _vec(jw, lay, 31), _vec(jw, lay, 32),
+               _rows(fw, lay, 33, 3), _vec(jw, lay, 34), _vec(jw, lay, 35), _vec(fw, lay, 36),
+               _vec(bw, lay, 37), _vec(jw, lay, 38), _vec(jw, lay, 39))
+    return (_rows(fs, lay, 0, 3), _rows(js, lay, 1, 3), _rows(fs, lay, 2, 3), _rows(fs, lay, 3, 3),
+            _rows(fs, lay, 4, 3), _frames(fs, lay, 5), _rows(fs, lay, 6, 3), _vec(js, lay, 7),
+            _vec(js, lay, 8), _vec(js, lay, 9), _vec(js, lay, 10), _vec(js, lay, 11), _vec(js, lay, 12),
+            _vec(js, lay, 13), _vec(js, lay, 14), _vec(js, lay, 15), _vec(fs, lay, 16), scratch)
+
+
 def _csr(rows: np.ndarray, cols: np.ndarray, n: int):
     order = np.lexsort((cols, rows))
     rows, cols = rows[order], cols[order]
@@ -225,7 +286,9 @@ class ContactMesh:
             _STATIC[key] = static
         self.__dict__.update(static)
         # working memory is per instance: two models built from one mesh must not share it
-        self.scratch = new_scratch(len(self.vert), len(self.face), len(self.node_c))
+        self.scratch, (fw, jw, bw), lay = pack_arrays(new_scratch(len(self.vert), len(self.face), len(self.node_c)))
+        # the packed form (unpack_mesh): fixed buffers, scratch buffers, both layouts
+        self.packed = (self.pack_f, self.pack_i, fw, jw, bw, np.concatenate([self.pack_layout, lay]))
 
     @staticmethod
     def _static(vert, face, name):
@@ -261,6 +324,10 @@ class ContactMesh:
         tid = np.arange(len(face), dtype=np.int64)
         m.vt_adr, m.vt_idx = _csr(face.ravel(), np.repeat(tid, 3), nv)
         m.tri_r = np.maximum(np.linalg.norm(e1, axis=1), np.linalg.norm(e2, axis=1))
+        fixed = [np.ascontiguousarray(getattr(m, f)) for f in MESH_FIELDS[:-1]]
+        views, (m.pack_f, m.pack_i, _), m.pack_layout = pack_arrays(fixed)
+        for f, v in zip(MESH_FIELDS[:-1], views):
+            setattr(m, f, v)
         # not flagged read-only: numba would type (and compile) every kernel anew for it
         return vars(m)
 

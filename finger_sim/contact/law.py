@@ -19,7 +19,8 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, 33)
+# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, 34)
+from .geometry import unpack_mesh
 from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
 
 
@@ -50,13 +51,16 @@ def _add_piece_load(f, tau, i1, i2, r1, r2, Fv):
 
 
 @njit(cache=True)
-def pair_contact(A, B, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out,
+def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out,
                  leaves, meta):
-    """Add the contact loads of one pair into f, tau. pieces_out (MAX_PIECES, PIECE_COLS + 2)
-    receives each piece in world coordinates plus its force and x_dot. leaves, meta: the
-    pair's descent cache (volume.new_leaf_cache).
+    """Add the contact loads of one pair into f, tau. Ap, Bp: the meshes' packed forms
+    (ContactMesh.packed). pieces_out (MAX_PIECES, PIECE_COLS + 2) receives each piece in
+    world coordinates plus its force and x_dot. leaves, meta: the pair's descent cache
+    (volume.new_leaf_cache).
     Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
     """
+    A = unpack_mesh(Ap[0], Ap[1], Ap[2], Ap[3], Ap[4], Ap[5])
+    B = unpack_mesh(Bp[0], Bp[1], Bp[2], Bp[3], Bp[4], Bp[5])
     R1 = rot[i1]
     R2 = rot[i2]
     Rr = R1.T @ R2

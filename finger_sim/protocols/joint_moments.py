@@ -79,7 +79,7 @@ class JointMoments:
                        for j in JOINT_BODIES}
         self.structures = (list(m.elem_names) + list(m.pair_names)
                            + (["plate_forces"] if len(m.pf_body) else []))
-        self.mesh_arrays = [mm.arrays() for mm in m.meshes]
+        self.mesh_packs = [mm.packed for mm in m.meshes]
         self.ev = Evaluation(m)
 
     def _moment(self, j, x, rot, f, tau):
@@ -94,7 +94,7 @@ class JointMoments:
         m, ev = self.m, self.ev
         v = np.zeros_like(x)
         w = np.zeros_like(x)
-        evaluate(m, t, x, q, v, w, ev, self.mesh_arrays)
+        evaluate(m, t, x, q, v, w, ev, self.mesh_packs)
         out = {"net": {j: self._moment(j, x, ev.rot, ev.f, ev.tau) for j in JOINT_BODIES}}
         rot = ev.rot                              # evaluate's rotation matrices of these q
         f = np.zeros((m.nbody, 3))
@@ -112,7 +112,7 @@ class JointMoments:
         for p, name in enumerate(m.pair_names):
             f[:] = 0.0
             tau[:] = 0.0
-            pair_loads(m, p, self.mesh_arrays, x, rot, v, w, f, tau, np.zeros_like(ev.pair_pieces[p]))
+            pair_loads(m, p, self.mesh_packs, x, rot, v, w, f, tau, np.zeros_like(ev.pair_pieces[p]))
             out[name] = {j: self._moment(j, x, rot, f, tau) for j in JOINT_BODIES}
         if len(m.pf_body):
             f[:] = 0.0                            # ev.pf_mag: evaluate's plate-force magnitudes at t
