@@ -49,9 +49,15 @@ class Evaluation:
         self.pair_pieces = np.zeros((npr, MAX_PIECES, PIECE_COLS + 2))  # world pieces + F + x_dot
         self.drive_value = np.zeros(nj)           # target mm or force N per joint
         self.pf_mag = np.zeros(len(model.pf_body))  # N per point force
+        self.time_t = np.full(1, np.nan)          # s, the t drive_value and pf_mag belong to
 
 
 def time_functions(model, t, ev):
+    """ev.drive_value, ev.pf_mag <- the model's tables at t (s). A step's Newton iterates all
+    evaluate at one t, so a repeat of the last t keeps them."""
+    if ev.time_t[0] == t:
+        return
+    ev.time_t[0] = t
     for j, ti in enumerate(model.joint_table):
         if ti >= 0:
             tab = model.tables[ti]

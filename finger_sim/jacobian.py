@@ -185,20 +185,23 @@ class JacobianAssembler:
         return J
 
 
-@njit(cache=True)
-def _cross3(a, b):
-    return np.array([a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]])
-
-
-@njit(cache=True)
-def _perp(n):
-    a = np.array([1.0, 0.0, 0.0]) if abs(n[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    e1 = _cross3(n, a)
+@njit(cache=True, inline="always")
+def _perp(n, e1, e2):
+    """e1, e2 <- unit vectors with (e1, e2, n) orthogonal (n unit)."""
+    if abs(n[0]) < 0.9:
+        a0, a1, a2 = 1.0, 0.0, 0.0
+    else:
+        a0, a1, a2 = 0.0, 1.0, 0.0
+    e1[0] = n[1] * a2 - n[2] * a1
+    e1[1] = n[2] * a0 - n[0] * a2
+    e1[2] = n[0] * a1 - n[1] * a0
     e1 /= np.sqrt(e1 @ e1)
-    return e1, _cross3(n, e1)
+    e2[0] = n[1] * e1[2] - n[2] * e1[1]
+    e2[1] = n[2] * e1[0] - n[0] * e1[2]
+    e2[2] = n[0] * e1[1] - n[1] * e1[0]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _add_outer(J, idx, g, cnt, s):
     """J[idx, idx] += s g g^T over the first cnt entries (the rows' nonzero dofs)."""
     for u in range(cnt):
@@ -206,45 +209,46 @@ def _add_outer(J, idx, g, cnt, s):
             J[idx[u], idx[w_]] += s * g[u] * g[w_]
 
 
-@njit(cache=True)
-def _add_row(J, col, i, ri, j, rj, n, s):
-    """J += s G^T G for the relative velocity along n of point rj (on j) w.r.t. ri (on i)."""
+@njit(cache=True, inline="always")
+def _add_row(J, col, i, ri, j, rj, n, s, idx, g):
+    """J += s G^T G for the relative velocity along n of point rj (on j) w.r.t. ri (on i).
+    idx, g: scratch of 12."""
     if s == 0.0:
         return
-    idx = np.empty(12, np.int64)
-    g = np.empty(12)
     cnt = 0
     ci = col[i]
     cj = col[j]
     if ci >= 0:
-        ti = _cross3(ri, n)
         for a in range(3):
             idx[cnt] = ci + a
             g[cnt] = -n[a]
             cnt += 1
-        for a in range(3):
-            idx[cnt] = ci + 3 + a
-            g[cnt] = -ti[a]
-            cnt += 1
+        idx[cnt] = ci + 3
+        g[cnt] = -(ri[1] * n[2] - ri[2] * n[1])
+        idx[cnt + 1] = ci + 4
+        g[cnt + 1] = -(ri[2] * n[0] - ri[0] * n[2])
+        idx[cnt + 2] = ci + 5
+        g[cnt + 2] = -(ri[0] * n[1] - ri[1] * n[0])
+        cnt += 3
     if cj >= 0:
-        tj = _cross3(rj, n)
         for a in range(3):
             idx[cnt] = cj + a
             g[cnt] = n[a]
             cnt += 1
-        for a in range(3):
-            idx[cnt] = cj + 3 + a
-            g[cnt] = tj[a]
-            cnt += 1
+        idx[cnt] = cj + 3
+        g[cnt] = rj[1] * n[2] - rj[2] * n[1]
+        idx[cnt + 1] = cj + 4
+        g[cnt + 1] = rj[2] * n[0] - rj[0] * n[2]
+        idx[cnt + 2] = cj + 5
+        g[cnt + 2] = rj[0] * n[1] - rj[1] * n[0]
+        cnt += 3
     _add_outer(J, idx, g, cnt, s)
 
 
-@njit(cache=True)
-def _add_rot(J, col, i, j, e, s):
+@njit(cache=True, inline="always")
+def _add_rot(J, col, i, j, e, s, idx, g):
     if s == 0.0:
         return
-    idx = np.empty(6, np.int64)
-    g = np.empty(6)
     cnt = 0
     if col[i] >= 0:
         for a in range(3):
@@ -264,6 +268,25 @@ def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
               npair, pb1, pb2, pk, pe, pc, pdmax, npieces, pieces,
               law, ek, escale, el0, eeps, edamp, etonly, adr, num, pbody, ppos, etens, elen, erate,
               jtype, jb1, jb2, ja2, jax1, jk, jc, jkr, jcr, jdrive):
+    # scratch for the whole assembly: this kernel runs every Newton iteration, and small
+    # arrays allocated per row and per path point were most of its time
+    ndof = J.shape[0]
+    idx = np.empty(max(12, ndof), np.int64)
+    g = np.empty(max(12, ndof))
+    ri = np.empty(3)
+    rj = np.empty(3)
+    n = np.empty(3)
+    d = np.empty(3)
+    u = np.empty(3)
+    e1 = np.empty(3)
+    e2 = np.empty(3)
+    ea = np.empty(3)
+    tmp = np.empty(3)
+    gtot = np.empty(ndof)
+    nmax = 1
+    for e_ in range(law.shape[0]):
+        nmax = max(nmax, num[e_])
+    pts = np.empty((nmax, 3))
     nb = x.shape[0]
     for b in range(nb):
         c = col[b]
@@ -294,8 +317,11 @@ def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
             else:
                 kn = K if e == 1.0 else 0.0
             Cn = pc[p] * damping_ramp(xd, pdmax[p])
-            n = row[10:13].copy()
-            _add_row(J, col, j, row[7:10] - x[j], i, row[4:7] - x[i], n, scale(kn, Cn))
+            for a in range(3):
+                n[a] = row[10 + a]
+                rj[a] = row[7 + a] - x[j, a]
+                ri[a] = row[4 + a] - x[i, a]
+            _add_row(J, col, j, rj, i, ri, n, scale(kn, Cn), idx, g)
     # path elements
     for e_ in range(law.shape[0]):
         T = etens[e_]
@@ -307,69 +333,87 @@ def _assemble(J, col, x, rot, mass, inertia, dt, theta, static,
         else:
             _, dT, _ = spring_tension(elen[e_], erate[e_], el0[e_], kk, 0.0, etonly[e_] == 1)
         cd = edamp[e_] if T > 0 else 0.0
-        pts = np.empty((nn, 3))
         for s_ in range(nn):
             bb = pbody[a + s_]
-            pts[s_] = x[bb] + rot[bb] @ ppos[a + s_]
+            np.dot(rot[bb], ppos[a + s_], tmp)
+            for q_ in range(3):
+                pts[s_, q_] = x[bb, q_] + tmp[q_]
         # axial term: G_tot = sum of segment rows (one tension along the whole path)
-        gtot = np.zeros(J.shape[0])
+        gtot[:] = 0.0
         for s_ in range(nn - 1):
             bi = pbody[a + s_]
             bj = pbody[a + s_ + 1]
-            d = pts[s_ + 1] - pts[s_]
+            for q_ in range(3):
+                d[q_] = pts[s_ + 1, q_] - pts[s_, q_]
             Ls = np.sqrt(d @ d)
             if Ls < 1e-12:
                 continue
-            u = d / Ls
-            ri = pts[s_] - x[bi]
-            rj = pts[s_ + 1] - x[bj]
+            for q_ in range(3):
+                u[q_] = d[q_] / Ls
+                ri[q_] = pts[s_, q_] - x[bi, q_]
+                rj[q_] = pts[s_ + 1, q_] - x[bj, q_]
             if col[bi] >= 0:
-                t_ = _cross3(ri, u)
-                for q_ in range(3):
-                    gtot[col[bi] + q_] -= u[q_]
-                    gtot[col[bi] + 3 + q_] -= t_[q_]
+                c0 = col[bi]
+                gtot[c0] -= u[0]
+                gtot[c0 + 3] -= ri[1] * u[2] - ri[2] * u[1]
+                gtot[c0 + 1] -= u[1]
+                gtot[c0 + 4] -= ri[2] * u[0] - ri[0] * u[2]
+                gtot[c0 + 2] -= u[2]
+                gtot[c0 + 5] -= ri[0] * u[1] - ri[1] * u[0]
             if col[bj] >= 0:
-                t_ = _cross3(rj, u)
-                for q_ in range(3):
-                    gtot[col[bj] + q_] += u[q_]
-                    gtot[col[bj] + 3 + q_] += t_[q_]
+                c0 = col[bj]
+                gtot[c0] += u[0]
+                gtot[c0 + 3] += rj[1] * u[2] - rj[2] * u[1]
+                gtot[c0 + 1] += u[1]
+                gtot[c0 + 4] += rj[2] * u[0] - rj[0] * u[2]
+                gtot[c0 + 2] += u[2]
+                gtot[c0 + 5] += rj[0] * u[1] - rj[1] * u[0]
             if T > 0:
-                e1, e2 = _perp(u)
-                _add_row(J, col, bi, ri, bj, rj, e1, scale(T / Ls, 0.0))
-                _add_row(J, col, bi, ri, bj, rj, e2, scale(T / Ls, 0.0))
+                _perp(u, e1, e2)
+                _add_row(J, col, bi, ri, bj, rj, e1, scale(T / Ls, 0.0), idx, g)
+                _add_row(J, col, bi, ri, bj, rj, e2, scale(T / Ls, 0.0), idx, g)
         s_tot = scale(dT, cd)
         if s_tot != 0.0:
-            nz = np.nonzero(gtot)[0]
-            _add_outer(J, nz, gtot[nz], nz.shape[0], s_tot)
+            cnt = 0
+            for q_ in range(ndof):
+                if gtot[q_] != 0.0:
+                    idx[cnt] = q_
+                    g[cnt] = gtot[q_]
+                    cnt += 1
+            _add_outer(J, idx, g, cnt, s_tot)
     # penalty joints
     for jn in range(jtype.shape[0]):
         i = jb1[jn]
         j = jb2[jn]
-        p2 = x[j] + rot[j] @ ja2[jn]
-        n = rot[i] @ jax1[jn]
-        e1, e2 = _perp(n)
+        np.dot(rot[j], ja2[jn], tmp)
+        np.dot(rot[i], jax1[jn], n)
+        _perp(n, e1, e2)
+        for q_ in range(3):
+            tmp[q_] = x[j, q_] + tmp[q_]       # p2, the joint point on body j
+            ri[q_] = tmp[q_] - x[i, q_]
+            rj[q_] = tmp[q_] - x[j, q_]
         sl = scale(jk[jn], jc[jn])
         sr = scale(jkr[jn], jcr[jn])
         if jtype[jn] == 3:
             # hold: the twist about n only (n turns with the parent: the kr tw [n]x term is left
             # out, as the weld's approximate block leaves out its own; exact at the held angle)
-            _add_rot(J, col, i, j, n, sr)
+            _add_rot(J, col, i, j, n, sr, idx, g)
             continue
         if jtype[jn] == 1:
-            _add_row(J, col, i, p2 - x[i], j, p2 - x[j], e1, sl)
-            _add_row(J, col, i, p2 - x[i], j, p2 - x[j], e2, sl)
+            _add_row(J, col, i, ri, j, rj, e1, sl, idx, g)
+            _add_row(J, col, i, ri, j, rj, e2, sl, idx, g)
             if jdrive[jn] == 1:
-                _add_row(J, col, i, p2 - x[i], j, p2 - x[j], n, sl)
+                _add_row(J, col, i, ri, j, rj, n, sl, idx, g)
         else:
             for a in range(3):
-                ea = np.zeros(3)
+                ea[:] = 0.0
                 ea[a] = 1.0
-                _add_row(J, col, i, p2 - x[i], j, p2 - x[j], ea, sl)
+                _add_row(J, col, i, ri, j, rj, ea, sl, idx, g)
         if jtype[jn] == 0:
-            _add_rot(J, col, i, j, e1, sr)
-            _add_rot(J, col, i, j, e2, sr)
+            _add_rot(J, col, i, j, e1, sr, idx, g)
+            _add_rot(J, col, i, j, e2, sr, idx, g)
         else:
             for a in range(3):
-                ea = np.zeros(3)
+                ea[:] = 0.0
                 ea[a] = 1.0
-                _add_rot(J, col, i, j, ea, sr)
+                _add_rot(J, col, i, j, ea, sr, idx, g)
