@@ -72,32 +72,41 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
     rot = np.array([quat_to_mat(qq) for qq in q])
     zero = np.zeros_like(x)
     scratch = np.zeros((MAX_PIECES, PIECE_COLS + 2))
+    # buffers of the ~18 perturbed pair calls of a refresh, and each body's turned
+    # rotations (the same for all its pairs): Python's share of a refresh was ~0.5 ms
+    f = np.zeros_like(x)
+    tau = np.zeros_like(x)
+    x1 = x.copy()
+    r1 = rot.copy()
+    wp = np.zeros(ndof)
+    turned = {}
+
+    def packed(f, tau, i1, i2, w):
+        w[:] = 0.0
+        for b in (i1, i2):
+            if col[b] >= 0:
+                w[col[b]:col[b] + 3] = f[b]
+                w[col[b] + 3:col[b] + 6] = tau[b]
+        return w
+
     for p in range(len(m.pair_names)):
         i1, i2 = m.pair_b1[p], m.pair_b2[p]
+        cache = caches[p] if caches is not None else None
 
-        def packed(f, tau):
-            w = np.zeros(ndof)
-            for b in (i1, i2):
-                if col[b] >= 0:
-                    w[col[b]:col[b] + 3] = f[b]
-                    w[col[b] + 3:col[b] + 6] = tau[b]
-            return w
-
-        def wrench(xx, rr):
-            f = np.zeros_like(x)
-            tau = np.zeros_like(x)
+        def wrench(xx, rr, w):
+            f[:] = 0.0
+            tau[:] = 0.0
             # at rest: no damping or friction force whatever the pair's C and mu
-            pair_loads(m, p, mesh_packs, xx, rr, zero, zero, f, tau, scratch,
-                       caches[p] if caches is not None else None)
-            return packed(f, tau)
+            pair_loads(m, p, mesh_packs, xx, rr, zero, zero, f, tau, scratch, cache)
+            return packed(f, tau, i1, i2, w)
 
         if pieces is not None:
-            f0 = np.zeros_like(x)
-            tau0 = np.zeros_like(x)
-            static_pair_loads(pieces[p], int(npieces[p]), i1, i2, m.pair_k[p], m.pair_e[p], x, f0, tau0)
-            w0 = packed(f0, tau0)
+            f[:] = 0.0
+            tau[:] = 0.0
+            static_pair_loads(pieces[p], int(npieces[p]), i1, i2, m.pair_k[p], m.pair_e[p], x, f, tau)
+            w0 = packed(f, tau, i1, i2, np.zeros(ndof))
         else:
-            w0 = wrench(x, rot)
+            w0 = wrench(x, rot, np.zeros(ndof))
         if not np.any(w0) and depth[p] <= 0.0:
             continue      # apart: no stiffness (a first touch is found by the residual)
         both = col[i1] >= 0 and col[i2] >= 0
@@ -106,18 +115,24 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
             c0 = col[b]
             if c0 < 0:
                 continue
-            h_rot = step / body_radius(m, b)
+            if b not in turned:
+                h_rot = step / body_radius(m, b)
+                turned[b] = h_rot, []
+                for a in range(3):
+                    e = np.zeros(3)
+                    e[a] = h_rot
+                    turned[b][1].append(quat_to_mat(quat_normalize(quat_mul(quat_from_rotvec(e), q[b]))))
+            h_rot, turns = turned[b]
             for a in range(6):
-                x1, r1 = x.copy(), rot.copy()
                 if a < 3:
                     x1[b, a] += step
                     h = step
                 else:
-                    e = np.zeros(3)
-                    e[a - 3] = h_rot
-                    r1[b] = quat_to_mat(quat_normalize(quat_mul(quat_from_rotvec(e), q[b])))
+                    r1[b] = turns[a - 3]
                     h = h_rot
-                Kp[:, c0 + a] -= (wrench(x1, r1) - w0) / h
+                Kp[:, c0 + a] -= (wrench(x1, r1, wp) - w0) / h
+                x1[b] = x[b]
+                r1[b] = rot[b]
         if both and not full:
             _second_body_columns(Kp, w0, col[i1], col[i2], x[i1] - x[i2])
         K += Kp
