@@ -10,6 +10,7 @@ import numpy as np
 from numba import njit
 
 from .contact.law import pair_contact
+from .contact.geometry import pack_arrays
 from .contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache
 from .forces.body_force import drag_forces, gravity_forces, point_forces
 from .forces.path import path_forces
@@ -50,6 +51,17 @@ class Evaluation:
         self.drive_value = np.zeros(nj)           # target mm or force N per joint
         self.pf_mag = np.zeros(len(model.pf_body))  # N per point force
         self.time_t = np.full(1, np.nan)          # s, the t drive_value and pf_mag belong to
+        # the fields as views of one buffer per dtype, so copying an evaluation (the
+        # integrator keeps its best Newton iterate's) is one copy per buffer, not one per field
+        names = list(vars(self))
+        views, self.buffers, _ = pack_arrays([getattr(self, n) for n in names])
+        for n, v in zip(names, views):
+            setattr(self, n, v)
+
+    def copy_from(self, other):
+        """This evaluation's numbers <- other's (same model)."""
+        for a, b in zip(self.buffers, other.buffers):
+            np.copyto(a, b)
 
 
 def time_functions(model, t, ev):

@@ -109,7 +109,6 @@ class Integrator:
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
         self._ev_best = Evaluation(model)      # loads of the best Newton iterate of the step
-        self._ev_fields = list(vars(self.ev))
         self.J = None
         self.J_dt = None
         self.n_eval = 0
@@ -187,8 +186,7 @@ class Integrator:
 
     def _keep_best(self):
         """Copy the loads of the current iterate (self.ev) as the best one's."""
-        for name in self._ev_fields:
-            np.copyto(getattr(self._ev_best, name), getattr(self.ev, name))
+        self._ev_best.copy_from(self.ev)
 
     def take_best(self):
         """Make the loads of the failed step's best iterate (StepFailed.best) the current ones,

@@ -12,10 +12,37 @@ import math
 import time
 
 import numpy as np
+from numba import njit
 
 from .contact.volume import STATUS_DEEP, STATUS_OVERFLOW
 from .integrator import Integrator, StepFailed
 from .quat import quat_to_mat
+
+
+@njit(cache=True)
+def _all_within(free, x, q, v, w, f, tau, box, max_speed, depth, max_depth, status, tension):
+    """Whether every free body's state and loads are finite, inside the box and below the
+    speed limit, every contact pair is within the depth limit and complete (status), and
+    every element's tension is finite: Simulation.check's conditions, in one pass."""
+    for b in free:
+        for i in range(3):
+            if not (math.isfinite(x[b, i]) and math.isfinite(v[b, i]) and math.isfinite(w[b, i])
+                    and math.isfinite(f[b, i]) and math.isfinite(tau[b, i])):
+                return False
+            if abs(x[b, i]) > box:
+                return False
+        for i in range(4):
+            if not math.isfinite(q[b, i]):
+                return False
+        if math.sqrt(v[b, 0] * v[b, 0] + v[b, 1] * v[b, 1] + v[b, 2] * v[b, 2]) > max_speed:
+            return False
+    for p in range(depth.shape[0]):
+        if depth[p] > max_depth or status[p] == STATUS_DEEP or status[p] == STATUS_OVERFLOW:
+            return False
+    for e in range(tension.shape[0]):
+        if not math.isfinite(tension[e]):
+            return False
+    return True
 
 
 class SimulationDiverged(RuntimeError):
@@ -28,6 +55,7 @@ class Simulation:
     def __init__(self, model, **integrator_options):
         self.m = model
         self.integ = Integrator(model, **integrator_options)
+        self._free = np.asarray(model.free_bodies, np.int64)
         self.t = 0.0
         self.x = model.body_x0.copy()
         self.q = model.body_q0.copy()
@@ -73,24 +101,12 @@ class Simulation:
         return L
 
     def _all_well(self):
-        """Whether check() passes, in a few whole-array tests (it runs every step; its
-        per-body loop cost ~100 us). Same conditions as check()'s."""
-        m, lim = self.m, self.m.limits
-        fb = m.free_bodies
-        ev = self.ev
-        if len(fb):
-            x, v = self.x[fb], self.v[fb]
-            if not (np.isfinite(x).all() and np.isfinite(self.q[fb]).all() and np.isfinite(v).all()
-                    and np.isfinite(self.w[fb]).all() and np.isfinite(ev.f[fb]).all()
-                    and np.isfinite(ev.tau[fb]).all()):
-                return False
-            if np.abs(x).max() > lim["box"] or np.sqrt((v * v).sum(axis=1)).max() > lim["max_speed"]:
-                return False
-        if len(m.pair_names) and (np.any(ev.pair_depth > lim["max_penetration"])
-                                  or np.any(ev.pair_status == STATUS_DEEP)
-                                  or np.any(ev.pair_status == STATUS_OVERFLOW)):
-            return False
-        return bool(np.isfinite(ev.elem_tension).all())
+        """Whether check() passes (it runs every step; its per-body walk, which names what
+        failed, cost ~100 us): the same conditions in one kernel."""
+        m, lim, ev = self.m, self.m.limits, self.ev
+        return bool(_all_within(self._free, self.x, self.q, self.v, self.w, ev.f, ev.tau, float(lim["box"]),
+                                float(lim["max_speed"]), ev.pair_depth, float(lim["max_penetration"]),
+                                ev.pair_status, ev.elem_tension))
 
     def check(self):
         if self._all_well():
