@@ -70,13 +70,16 @@ SCRATCH_FIELDS = (
 
 
 def new_scratch(nv: int, nf: int, nn: int) -> tuple:
+    """The scratch arrays' initial contents in SCRATCH_FIELDS order, as read-only broadcasts
+    (no memory: pack_arrays writes them into the mesh's buffers)."""
     cap = 8 * nf + 64
-    return (np.zeros(1, np.int64), np.zeros(nv, np.int8), np.zeros(nv, np.int64), np.zeros(nv, np.int64),
-            np.zeros(nv, np.int64), np.zeros((nv, 3)), np.zeros(nf, np.int64), np.zeros((nf, 6)),
-            np.zeros((nf, 3)), np.full(nf, -1, np.int64), np.zeros(nf, np.int8), np.zeros(nn, np.int64),
-            np.zeros((nn, 3)), np.zeros((nn, 3, 3)), np.zeros(cap, np.int64), np.zeros(cap, np.int64),
-            np.zeros((cap, 3)), np.zeros(cap, np.int64), np.zeros(cap, np.int64), np.zeros(cap),
-            np.zeros(cap, np.int8), np.zeros(cap, np.int64), np.zeros(cap, np.int64))
+
+    def z(shape, dtype=np.float64, value=0):
+        return np.broadcast_to(np.asarray(value, dtype), shape)
+    i8, i64 = np.int8, np.int64
+    return (z(1, i64), z(nv, i8), z(nv, i64), z(nv, i64), z(nv, i64), z((nv, 3)), z(nf, i64), z((nf, 6)),
+            z((nf, 3)), z(nf, i64, -1), z(nf, i8), z(nn, i64), z((nn, 3)), z((nn, 3, 3)), z(cap, i64),
+            z(cap, i64), z((cap, 3)), z(cap, i64), z(cap, i64), z(cap), z(cap, i8), z(cap, i64), z(cap, i64))
 
 
 # Packed form of a mesh for the kernels called from Python once per contact pair and force
