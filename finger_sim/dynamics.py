@@ -10,11 +10,11 @@ import numpy as np
 from numba import njit
 
 from .contact.law import pair_contact
-from .contact.geometry import pack_arrays
 from .contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache
 from .forces.body_force import drag_forces, gravity_forces, point_forces
 from .forces.path import path_forces
 from .joints import joint_forces
+from .packing import pack_arrays
 from .quat import quat_to_mat
 
 
@@ -50,7 +50,8 @@ class Evaluation:
         self.pair_pieces = np.zeros((npr, MAX_PIECES, PIECE_COLS + 2))  # world pieces + F + x_dot
         self.drive_value = np.zeros(nj)           # target mm or force N per joint
         self.pf_mag = np.zeros(len(model.pf_body))  # N per point force
-        self.time_t = np.full(1, np.nan)          # s, the t drive_value and pf_mag belong to
+        self.time_t = np.full(1, np.nan)          # s, the t drive_value and pf_mag were read at (the
+                                                  # model's tables are fixed once compiled)
         # the fields as views of one buffer per dtype, so copying an evaluation (the
         # integrator keeps its best Newton iterate's) is one copy per buffer, not one per field
         names = list(vars(self))

@@ -12,6 +12,8 @@ import types
 import numpy as np
 from numba import njit
 
+from ..packing import pack_arrays
+
 LEAF_SIZE = 4  # triangles per BVH leaf: small leaves keep the contact cost near the patch size
 
 # Order and shapes of the tuple handed to numba kernels.
@@ -82,32 +84,13 @@ def new_scratch(nv: int, nf: int, nn: int) -> tuple:
             z(cap, i64), z((cap, 3)), z(cap, i64), z(cap, i64), z(cap), z(cap, i8), z(cap, i64), z(cap, i64))
 
 
-# Packed form of a mesh for the kernels called from Python once per contact pair and force
-# evaluation (law.pair_contact): numba unboxes every array argument on each call, ~0.2 us
-# apiece, and a mesh is 40 arrays (17 + its scratch), so a pair call cost ~17 us before it
-# did anything. Packed, each mesh is 6 arrays: its fields back to back in one buffer per
-# dtype, the fields as views of them (the same memory the tuple form `arrays()` holds).
-PACK_DTYPES = (np.dtype(np.float64), np.dtype(np.int64), np.dtype(np.int8))
-
-
-def pack_arrays(arrays) -> tuple:
-    """(views, buffers, layout): `arrays` copied back to back into one buffer per dtype of
-    PACK_DTYPES, the views of them in the same order, and layout (n, 2) int64: each array's
-    offset in its buffer and its first dimension."""
-    sizes = [0] * len(PACK_DTYPES)
-    layout = np.zeros((len(arrays), 2), np.int64)
-    for k, a in enumerate(arrays):
-        d = PACK_DTYPES.index(a.dtype)
-        layout[k] = sizes[d], a.shape[0]
-        sizes[d] += a.size
-    buffers = tuple(np.zeros(n, dt) for n, dt in zip(sizes, PACK_DTYPES))
-    views = []
-    for k, a in enumerate(arrays):
-        buf = buffers[PACK_DTYPES.index(a.dtype)]
-        v = buf[layout[k, 0]:layout[k, 0] + a.size].reshape(a.shape)
-        v[...] = a
-        views.append(v)
-    return tuple(views), buffers, layout
+# Packed form of a mesh for the kernel called from Python once per contact pair and force
+# evaluation (law.pair_contact): numba unboxes each array argument on every call, and a mesh
+# is 40 arrays (17 + its scratch): an empty kernel taking two meshes' tuples cost ~17 us a
+# call, one taking them packed ~4 us. Packed, a mesh is 6 arrays (packing.pack_arrays: its
+# fields back to back in one buffer per dtype, the fields views of them, so the tuple form
+# `arrays()` and the packed form are the same memory); unpack_mesh rebuilds the tuple inside
+# numba.
 
 
 @njit(cache=True, inline="always")
