@@ -1,9 +1,10 @@
 """Contact cost of the default finger: its contact pairs at a realistic pose (t = 0.02 s,
 bones pressed by a small tendon pull and the plate forces). Prints the median
 microseconds of each pair's contact (`dynamics.pair_loads`) with a full tree descent and
-with the descent cache reused (a nearby pose: Newton iterates, the next steps), of one
-full `dynamics.evaluate` both ways, and each pair's result (force, depth, volume) so a
-change in results is visible.
+with the descent cache reused (a nearby pose: Newton iterates, the next steps), the reused
+calls again made pair after pair as `evaluate` makes them (each pair's data partly evicted
+by the others': the cost inside a run), of one full `dynamics.evaluate` both ways, and each
+pair's result (force, depth, volume) so a change in results is visible.
 
     python benchmarks/finger_pairs.py [--state /tmp/finger_state.npz]
     python benchmarks/finger_pairs.py --from out/flexion [--pip 45]
@@ -17,6 +18,7 @@ the same pose, the yardstick of the speed issue (ours <= 1/20 of it).
 """
 import argparse
 import os
+import time
 
 import fcl
 import numpy as np
@@ -73,6 +75,19 @@ def main():
         print(f"{name:>24s}: {us:8.1f} us, cached {us_c:7.1f} us, fcl collide {us_fcl:8.1f} us "
               f"(cached / fcl = {us_c / us_fcl:.2f})  pieces {npc} status {status}  "
               f"F = {ftot:.10g} N  depth = {depth:.10g} mm  V = {vol:.10g} mm^3")
+    # the same cached calls made in turn, pair after pair, as evaluate makes them: each pair's
+    # data is then partly evicted by the others' (pip after dip ~20 % slower than repeated)
+    f = np.zeros_like(ev.f)
+    tau = np.zeros_like(ev.tau)
+    pieces = [np.zeros_like(ev.pair_pieces[p]) for p in range(len(m.pair_names))]
+    turn = [[] for _ in m.pair_names]
+    for _ in range(args.n):
+        for p in range(len(m.pair_names)):
+            t0 = time.perf_counter()
+            pair_loads(m, p, arrays, x, ev.rot, v, w, f, tau, pieces[p], caches[p])
+            turn[p].append(time.perf_counter() - t0)
+    print("cached, the pairs called in turn (as in evaluate): " + ", ".join(
+        f"{name} {1e6 * np.median(turn[p]):.1f} us" for p, name in enumerate(m.pair_names)))
     us = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays), args.n)
     us_c = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays, caches), args.n)
     print(f"{'sum of pairs':>24s}: {total:8.1f} us, cached {total_c:7.1f} us")

@@ -1,6 +1,7 @@
 """Protocol flexion on the default model: wall time, force evaluations, steps, peak memory.
 
     python benchmarks/flexion.py [--set KEY=VALUE ...] [--out DIR] [--spread]
+    python benchmarks/flexion.py --against REV [--reps 3]
 
 Kernel compile / cache load is timed separately: the model is compiled and evaluated
 once (numba loads its cached machine code, or compiles it the first time) before the
@@ -15,11 +16,16 @@ instead of 59; README); the last line counts those. A sloppier integration makes
 often, but so, now and then, does a change to the force's last bits alone (1 of 6 runs
 once), so an off-path run says more about a setting than about a bit-level kernel change
 (check those with pair_replay.py --against).
+--against REV: this benchmark in a fresh process for this checkout and for a git worktree
+of REV, alternately, --reps times each (a flexion's wall time on a shared VM drifts by
++-20 % over minutes, so only runs interleaved like this compare two commits), then each
+one's run.json wall times and whether both took the same path (evaluation counts).
 """
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import resource
 import sys
 import tempfile
@@ -36,12 +42,43 @@ from _timing import run_flexion, warm_finger  # noqa: E402
 SPREAD_DT = (0.7e-4, 0.85e-4, 1.2e-4, 1.5e-4, 2.0e-4)    # s, initial steps of --spread
 
 
+def against(rev, reps, sets):
+    """Alternate this benchmark between this checkout and a worktree of `rev`."""
+    import re
+    import subprocess
+    tree = Path(tempfile.mkdtemp(prefix="flexion_against_")) / "tree"
+    subprocess.run(["git", "-C", str(ROOT), "worktree", "add", "--detach", str(tree), rev], check=True,
+                   capture_output=True)
+    try:
+        walls = {"this checkout": [], rev: []}
+        evals = {"this checkout": set(), rev: set()}
+        for _ in range(reps):
+            for name, root in (("this checkout", ROOT), (rev, tree)):
+                cmd = [sys.executable, str(root / "benchmarks" / "flexion.py"), *[a for kv in sets for a in ("--set", kv)]]
+                out = subprocess.run(cmd, cwd=root, env={**os.environ, "PYTHONPATH": str(root)},
+                                     capture_output=True, text=True, check=True).stdout
+                walls[name].append(float(re.search(r"run\.json: ([0-9.]+) s", out).group(1)))
+                evals[name].add(int(re.search(r"([0-9]+) force evaluations", out).group(1)))
+        for name in walls:
+            print(f"{name:>24s}: run.json wall {' / '.join(f'{w:.2f}' for w in walls[name])} s "
+                  f"(mean {np.mean(walls[name]):.2f}), force evaluations {sorted(evals[name])}")
+        same = evals["this checkout"] == evals[rev]
+        print(f"{'':>24s}  {'same' if same else 'different'} evaluation counts"
+              f"{'' if same else ': another path (compare the timeseries)'}")
+    finally:
+        subprocess.run(["git", "-C", str(ROOT), "worktree", "remove", "--force", str(tree)], capture_output=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--set", action="append", default=[])
     ap.add_argument("--out", default=None)
     ap.add_argument("--spread", action="store_true", help="also run from five other initial dt")
+    ap.add_argument("--against", default=None, metavar="REV", help="alternate with a worktree of REV")
+    ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args()
+    if args.against:
+        return against(args.against, args.reps, args.set)
     t0 = time.perf_counter()
     warm_finger(ROOT, args.set)              # every kernel called once
     warm = time.perf_counter() - t0
