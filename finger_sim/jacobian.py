@@ -139,13 +139,6 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
     return K
 
 
-def _perp_basis(n):
-    a = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
-    e1 = np.cross(n, a)
-    e1 /= np.linalg.norm(e1)
-    return e1, np.cross(n, e1)
-
-
 class JacobianAssembler:
     def __init__(self, model, free):
         self.m = model

@@ -55,7 +55,6 @@ class Simulation:
     def __init__(self, model, **integrator_options):
         self.m = model
         self.integ = Integrator(model, **integrator_options)
-        self._free = np.asarray(model.free_bodies, np.int64)
         self.t = 0.0
         self.x = model.body_x0.copy()
         self.q = model.body_q0.copy()
@@ -103,8 +102,8 @@ class Simulation:
     def _all_well(self):
         """Whether check() passes (it runs every step; its per-body walk, which names what
         failed, cost ~100 us): the same conditions in one kernel."""
-        m, lim, ev = self.m, self.m.limits, self.ev
-        return bool(_all_within(self._free, self.x, self.q, self.v, self.w, ev.f, ev.tau, float(lim["box"]),
+        lim, ev = self.m.limits, self.ev
+        return bool(_all_within(self.integ.free_arr, self.x, self.q, self.v, self.w, ev.f, ev.tau, float(lim["box"]),
                                 float(lim["max_speed"]), ev.pair_depth, float(lim["max_penetration"]),
                                 ev.pair_status, ev.elem_tension))
 
