@@ -299,14 +299,31 @@ def _union(parent, i, j):
 
 
 @njit(cache=True, inline="always")
-def _record(mesh, pi, qi, nv, s, leaving):
+def index_bits(n):
+    """Bits that hold the indices 0 .. n - 1: keys pack two of them as (lo << bits) | hi,
+    which sorts as lo * n + hi does but decodes with a shift and a mask (an integer division
+    by a run-time n costs ~15 cycles, and a cached call decoded a few thousand keys)."""
+    b = 1
+    while (1 << b) < n:
+        b += 1
+    return b
+
+
+@njit(cache=True, inline="always")
+def _edge_key(mesh, lo, hi, bits):
+    """Key of edge lo < hi of mesh A (>= 0) or B (< 0); keys sort by (mesh B first, lo, hi)."""
+    code = (lo << bits) | hi
+    return code if mesh == 0 else -(code + 1)
+
+
+@njit(cache=True, inline="always")
+def _record(mesh, pi, qi, bits, s, leaving):
     """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
         lo, hi, sl, ex = pi, qi, s, leaving
     else:
         lo, hi, sl, ex = qi, pi, 1.0 - s, not leaving
-    key = (mesh * nv + lo) * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
-    return key, sl, 1 if ex else 0
+    return _edge_key(mesh, lo, hi, bits), sl, 1 if ex else 0
 
 
 @njit(cache=True)
@@ -391,7 +408,7 @@ def _key_first(table, sorted_keys, key):
 
 
 @njit(cache=True)
-def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB, seedA, seedB):
+def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, seedB):
     """Inside/outside of edge ends from the first and last crossing along each edge.
 
     An edge may cross the other surface more than once (a long edge over a small
@@ -417,16 +434,16 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, nvA, nvB, seedA, seedB):
                 kmax = k
             j += 1
         if key >= 0:
-            lo = (key // nvA) % nvA
-            hi = key % nvA
+            lo = key >> bitsA
+            hi = key & ((1 << bitsA) - 1)
             st = stateA
             seedA[nsa] = lo
             seedA[nsa + 1] = hi
             nsa += 2
         else:
             kk = -key - 1
-            lo = kk // nvB
-            hi = kk % nvB
+            lo = kk >> bitsB
+            hi = kk & ((1 << bitsB) - 1)
             st = stateB
             seedB[nsb] = lo
             seedB[nsb + 1] = hi
@@ -582,10 +599,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     triangle pairs box-tested)."""
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, trA, wA) = A
     (vBb, fB, nBb, vnB, ocB, oaB, ohB, lB, rB, sB, cB, oB, vvaB, vviB, vtaB, vtiB, trB, wB) = B
-    nvA = vA.shape[0]
-    nvB = vBb.shape[0]
-    nfA = fA.shape[0]
-    nfB = fB.shape[0]
+    bitsA = index_bits(vA.shape[0])
+    bitsB = index_bits(vBb.shape[0])
     cap = pair_a.shape[0]
     status = STATUS_OK
     npair = 0
@@ -827,7 +842,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                 mesh = 0
                 pi = fA[ta, cp]
                 qi = fA[ta, cq]
-                nv = nvA
+                bits = bitsA
                 other = tb
                 c0, c1, c2 = fB[tb, 0], fB[tb, 1], fB[tb, 2]
             else:
@@ -837,7 +852,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
                 mesh = 1
                 pi = fB[tb, cp - 3]
                 qi = fB[tb, cq - 3]
-                nv = nvB
+                bits = bitsB
                 other = ta
                 c0, c1, c2 = fA[ta, 0], fA[ta, 1], fA[ta, 2]
             # the edge crosses the other triangle's plane where its ends' sides differ. A
@@ -874,7 +889,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             x2 = pz + s * (qz - pz)
             crossed = True
             if ncr < cap:
-                cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, nv, s, p_in)
+                cr_key[ncr], cr_s[ncr], cr_exit[ncr] = _record(mesh, pi, qi, bits, s, p_in)
                 cr_pair[ncr] = npair
                 cr_other[ncr] = other
                 ncr += 1
@@ -1074,7 +1089,7 @@ def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
 
 
 @njit(cache=True, inline="always")
-def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, table, order, cr_s, cr_exit,
+def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, table, order, cr_s, cr_exit,
                        cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o):
     """The parts of triangle `tri`'s edges inside the other solid, as cones of the fan
     from its first corner (the triangle's share of the overlap's boundary along its edges)."""
@@ -1087,7 +1102,7 @@ def _edge_inside_parts(V, f, tri, mesh, nv, state, idx, item_piece, crossed, tab
         q = f[tri, (k + 1) % 3]
         lo = min(p, q)
         hi = max(p, q)
-        key = lo * nv + hi if mesh == 0 else -((lo * nv + hi) + 1)
+        key = _edge_key(mesh, lo, hi, bits)
         px, py, pz = V[p, 0], V[p, 1], V[p, 2]
         dx, dy, dz = V[q, 0] - px, V[q, 1] - py, V[q, 2] - pz
         # this edge's crossings, once per crossed triangle, as (s, exit) along p -> q
@@ -1148,8 +1163,8 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
     (each with its own outward normal), made of whole inside triangles and, on crossing
     triangles, the inside parts of their edges and the triangle-triangle intersection
     segments. Returns (accA, accB) (npiece, 7): [V, V*c (3), area vector (3)] of each side."""
-    nvA = vA.shape[0]
-    nvB = vb.shape[0]
+    bitsA = index_bits(vA.shape[0])
+    bitsB = index_bits(vb.shape[0])
     accA = np.zeros((npiece, 7))
     accB = np.zeros((npiece, 7))
     ox, oy, oz = xpt[0, 0], xpt[0, 1], xpt[0, 2]   # a nearby origin keeps the cones small
@@ -1181,12 +1196,12 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
         ta = pair_a[k]
         if inpA[ta] == 1:
             inpA[ta] = 2
-            _edge_inside_parts(vA, fA, ta, 0, nvA, stateA, idxA, item_piece, crossed, table, order, cr_s, cr_exit,
+            _edge_inside_parts(vA, fA, ta, 0, bitsA, stateA, idxA, item_piece, crossed, table, order, cr_s, cr_exit,
                                cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
         tb = pair_b[k]
         if inpB[tb] == 1:
             inpB[tb] = 2
-            _edge_inside_parts(vb, fB, tb, 1, nvB, stateB, idxB, item_piece, crossed, table, order, cr_s, cr_exit,
+            _edge_inside_parts(vb, fB, tb, 1, bitsB, stateB, idxB, item_piece, crossed, table, order, cr_s, cr_exit,
                                cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
     # intersection segments: the crossing points of one pair, contiguous in xpt; the
     # segment runs along nA x nB on A (so A's inside part lies on its left) and back on B
@@ -1277,6 +1292,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     nvB = vBb.shape[0]
     nfA = fA.shape[0]
     nfB = fB.shape[0]
+    bitsA = index_bits(nvA)
+    bitsB = index_bits(nvB)
     t = np.array([t[0] + SHIFT_X, t[1] + SHIFT_Y, t[2] + SHIFT_Z])
     # working memory (geometry.SCRATCH_FIELDS); a new generation invalidates the stamps
     wA[S_GEN][0] += 1
@@ -1315,7 +1332,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     seedA = np.empty(2 * ncr, np.int64)
     seedB = np.empty(2 * ncr, np.int64)
     order, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
-                                   nvA, nvB, seedA, seedB)
+                                   bitsA, bitsB, seedA, seedB)
     # --- 2. inside regions
     # guard against a flood that escapes (penetration deeper than the local model):
     # at most half of a mesh can lie inside the other one in a thin overlap
@@ -1373,23 +1390,23 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     for k in range(ncr):
         key = crossed[k]
         if key >= 0:
-            if stateA[(key // nvA) % nvA] == 1 and stateA[key % nvA] == 1:
+            if stateA[key >> bitsA] == 1 and stateA[key & ((1 << bitsA) - 1)] == 1:
                 reA = True
         else:
             kk = -key - 1
-            if stateB[kk // nvB] == 1 and stateB[kk % nvB] == 1:
+            if stateB[kk >> bitsB] == 1 and stateB[kk & ((1 << bitsB) - 1)] == 1:
                 reB = True
     for kv in range(ninA):
         v = insA[kv]
         for k in range(vvaA[v], vvaA[v + 1]):
             wv = vviA[k]
-            if stateA[wv] == 1 and wv > v and (not reA or _key_first(table, crossed, (0 * nvA + v) * nvA + wv) < 0):
+            if stateA[wv] == 1 and wv > v and (not reA or _key_first(table, crossed, _edge_key(0, v, wv, bitsA)) < 0):
                 _union(parent, idxA[v], idxA[wv])
     for kv in range(ninB):
         v = insB[kv]
         for k in range(vvaB[v], vvaB[v + 1]):
             wv = vviB[k]
-            if stateB[wv] == 1 and wv > v and (not reB or _key_first(table, crossed, -((v * nvB + wv) + 1)) < 0):
+            if stateB[wv] == 1 and wv > v and (not reB or _key_first(table, crossed, _edge_key(1, v, wv, bitsB)) < 0):
                 _union(parent, idxB[v], idxB[wv])
     for k in range(npair):
         for e in range(3):
@@ -1418,7 +1435,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         nent += vtaA[insA[k] + 1] - vtaA[insA[k]]
     for k in range(ninB):
         nent += vtaB[insB[k] + 1] - vtaB[insB[k]]
-    nfmax = max(nfA, nfB)
+    fbits = index_bits(max(nfA, nfB))     # keys (piece, mesh, triangle) = ((2 piece + mesh) << fbits) | triangle
+    fmask = (1 << fbits) - 1
     ekey = np.empty(nent, np.int64)
     # last key stored per triangle: drops most repeats before the sort (a triangle with
     # several inside vertices); the rest go after sorting
@@ -1428,8 +1446,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     for k in range(npair):
         pc = item_piece[k]
         if pc >= 0:
-            ka = (pc * 2 + 0) * nfmax + pair_a[k]
-            kb = (pc * 2 + 1) * nfmax + pair_b[k]
+            ka = ((pc * 2 + 0) << fbits) | pair_a[k]
+            kb = ((pc * 2 + 1) << fbits) | pair_b[k]
             if lastA[pair_a[k]] != ka:
                 lastA[pair_a[k]] = ka
                 ekey[ne] = ka
@@ -1444,7 +1462,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         if pc >= 0:
             for k in range(vtaA[v], vtaA[v + 1]):
                 tri = vtiA[k]
-                key = (pc * 2 + 0) * nfmax + tri
+                key = ((pc * 2 + 0) << fbits) | tri
                 if lastA[tri] != key:
                     lastA[tri] = key
                     ekey[ne] = key
@@ -1455,16 +1473,16 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         if pc >= 0:
             for k in range(vtaB[v], vtaB[v + 1]):
                 tri = vtiB[k]
-                key = (pc * 2 + 1) * nfmax + tri
+                key = ((pc * 2 + 1) << fbits) | tri
                 if lastB[tri] != key:
                     lastB[tri] = key
                     ekey[ne] = key
                     ne += 1
     for k in range(ne):
-        if (ekey[k] // nfmax) % 2 == 0:
-            lastA[ekey[k] % nfmax] = -1
+        if (ekey[k] >> fbits) & 1 == 0:
+            lastA[ekey[k] & fmask] = -1
         else:
-            lastB[ekey[k] % nfmax] = -1
+            lastB[ekey[k] & fmask] = -1
     ekey = _sorted_keys(ekey[:ne])
     loc_tri = np.empty(ne, np.int64)
     loc_mesh = np.empty(ne, np.int8)
@@ -1473,8 +1491,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     for k in range(ne):
         if k > 0 and ekey[k] == ekey[k - 1]:
             continue
-        loc_tri[nloc] = ekey[k] % nfmax
-        code = ekey[k] // nfmax
+        loc_tri[nloc] = ekey[k] & fmask
+        code = ekey[k] >> fbits
         loc_mesh[nloc] = code % 2
         piece[nloc] = code // 2
         nloc += 1
