@@ -8,8 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
+from numba.typed import List
 
-from .contact.law import pair_contact
+from .contact.law import contact_loads, pair_contact
 from .contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache
 from .forces.body_force import drag_forces, gravity_forces, point_forces
 from .forces.path import path_forces
@@ -105,6 +106,13 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
                      m.joint_c, m.joint_cr, m.joint_drive, ev.drive_value,
                      x, q, ev.rot, v, w, ev.f, ev.tau,
                      ev.joint_pos, ev.joint_force, ev.joint_err_lin, ev.joint_err_rot)
+    if len(m.pair_names) and caches is not None and mesh_packs is not None and not PAIR_BY_PAIR:
+        packs, cache_list = _typed_lists(mesh_packs, caches)
+        contact_loads(packs, cache_list, m.body_mesh, m.pair_b1, m.pair_b2, m.pair_k, m.pair_e, m.pair_c,
+                      m.pair_mu, m.pair_vt, m.pair_grid, m.pair_normal, m.pair_dmax, x, ev.rot, v, w, ev.f, ev.tau,
+                      ev.pair_pieces, ev.pair_npieces, ev.pair_status, ev.pair_force, ev.pair_depth,
+                      ev.pair_volume, ev.pair_energy)
+        return ev
     if mesh_packs is None:
         mesh_packs = [mm.packed for mm in m.meshes]
     for p in range(len(m.pair_names)):
@@ -116,6 +124,29 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
 
 
 _NO_CACHE = new_leaf_cache()
+
+# evaluate with both mesh_packs and caches makes one call for all pairs (law.contact_loads)
+# instead of one per pair; True makes it call pair_loads per pair (the benchmarks that time
+# or log each pair's call set it). The numbers are the same either way (tests/test_dynamics.py).
+PAIR_BY_PAIR = False
+_TYPED = []     # recent (mesh_packs, caches, their typed Lists): a run keeps one pair of lists
+
+
+def _typed_lists(mesh_packs, caches):
+    """numba typed Lists of the same packed meshes and caches (the same memory), made once
+    per pair of lists: a typed List passes to a kernel as one object, a tuple unboxes each array."""
+    for entry in _TYPED:
+        if entry[0] is mesh_packs and entry[1] is caches:
+            return entry[2], entry[3]
+    packs = List()
+    for pk in mesh_packs:
+        packs.append(pk)
+    cache_list = List()
+    for c in caches:
+        cache_list.append(c)
+    _TYPED.insert(0, (mesh_packs, caches, packs, cache_list))
+    del _TYPED[8:]
+    return packs, cache_list
 
 
 def contact_caches(model):
