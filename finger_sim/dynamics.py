@@ -81,9 +81,11 @@ def time_functions(model, t, ev):
         ev.pf_mag[i] = np.interp(t, tab[:, 0], tab[:, 1])
 
 
-def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
+def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None, lists=None):
     """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports). caches: one
-    descent cache per contact pair (contact_caches), or None."""
+    descent cache per contact pair (contact_caches), or None. lists: `contact_lists(mesh_packs,
+    caches)`, with which all pairs take one kernel call instead of one call from Python each
+    (~10 us of argument handling apiece); the numbers are the same."""
     m = model
     rotations(q, ev.rot)
     ev.f[:] = 0.0
@@ -106,9 +108,8 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
                      m.joint_c, m.joint_cr, m.joint_drive, ev.drive_value,
                      x, q, ev.rot, v, w, ev.f, ev.tau,
                      ev.joint_pos, ev.joint_force, ev.joint_err_lin, ev.joint_err_rot)
-    if len(m.pair_names) and caches is not None and mesh_packs is not None and not PAIR_BY_PAIR:
-        packs, cache_list = _typed_lists(mesh_packs, caches)
-        contact_loads(packs, cache_list, m.body_mesh, m.pair_b1, m.pair_b2, m.pair_k, m.pair_e, m.pair_c,
+    if len(m.pair_names) and lists is not None and not PAIR_BY_PAIR:
+        contact_loads(lists[0], lists[1], m.body_mesh, m.pair_b1, m.pair_b2, m.pair_k, m.pair_e, m.pair_c,
                       m.pair_mu, m.pair_vt, m.pair_grid, m.pair_normal, m.pair_dmax, x, ev.rot, v, w, ev.f, ev.tau,
                       ev.pair_pieces, ev.pair_npieces, ev.pair_status, ev.pair_force, ev.pair_depth,
                       ev.pair_volume, ev.pair_energy)
@@ -125,27 +126,22 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
 
 _NO_CACHE = new_leaf_cache()
 
-# evaluate with both mesh_packs and caches makes one call for all pairs (law.contact_loads)
-# instead of one per pair; True makes it call pair_loads per pair (the benchmarks that time
-# or log each pair's call set it). The numbers are the same either way (tests/test_dynamics.py).
+# True: evaluate calls pair_loads once per pair even when given `lists` (the benchmarks that
+# time or log each pair's call set it). The numbers are the same either way
+# (tests/test_finger_builder.py).
 PAIR_BY_PAIR = False
-_TYPED = []     # recent (mesh_packs, caches, their typed Lists): a run keeps one pair of lists
 
 
-def _typed_lists(mesh_packs, caches):
-    """numba typed Lists of the same packed meshes and caches (the same memory), made once
-    per pair of lists: a typed List passes to a kernel as one object, a tuple unboxes each array."""
-    for entry in _TYPED:
-        if entry[0] is mesh_packs and entry[1] is caches:
-            return entry[2], entry[3]
+def contact_lists(mesh_packs, caches):
+    """(packs, caches) as numba typed Lists of the same arrays (the same memory) for evaluate's
+    single contact call: a typed List passes to a kernel as one object, where a tuple of
+    tuples unboxes each of its ~40 arrays. Made once by the owner of the lists (Integrator)."""
     packs = List()
     for pk in mesh_packs:
         packs.append(pk)
     cache_list = List()
     for c in caches:
         cache_list.append(c)
-    _TYPED.insert(0, (mesh_packs, caches, packs, cache_list))
-    del _TYPED[8:]
     return packs, cache_list
 
 

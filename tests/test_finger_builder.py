@@ -176,7 +176,8 @@ def test_one_call_for_all_pairs_gives_each_pair_s_own_call_s_numbers(model):
             for k in range(4):
                 x = s.x.copy()
                 x[model.body_index("mp")] += 0.002 * k
-                D.evaluate(model, 0.0, x, s.q, s.v, s.w, ev, s.integ.mesh_packs, caches)
+                D.evaluate(model, 0.0, x, s.q, s.v, s.w, ev, s.integ.mesh_packs, caches,
+                           D.contact_lists(s.integ.mesh_packs, caches))
                 out.append({n: getattr(ev, n).copy() for n in ("f", "tau", "pair_pieces", "pair_npieces",
                                                                "pair_force", "pair_depth", "pair_volume",
                                                                "pair_energy", "pair_status")})
