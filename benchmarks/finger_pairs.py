@@ -25,7 +25,7 @@ import numpy as np
 
 from finger_sim.compile import compile_scene
 from finger_sim.contact.geometry import fcl_bvh
-from finger_sim.dynamics import contact_caches, contact_lists, evaluate, pair_loads
+from finger_sim.dynamics import contact_caches, evaluate, pair_loads
 from finger_sim.finger.builder import load_finger
 from finger_sim.simulate import Simulation
 from finger_sim.spec import validate_scene
@@ -89,8 +89,7 @@ def main():
     print("cached, the pairs called in turn (as in evaluate): " + ", ".join(
         f"{name} {1e6 * np.median(turn[p]):.1f} us" for p, name in enumerate(m.pair_names)))
     us = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays), args.n)
-    lists = contact_lists(arrays, caches)    # as the integrator calls it: one kernel call for all pairs
-    us_c = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays, caches, lists), args.n)
+    us_c = 1e6 * median_seconds(lambda: evaluate(m, t, x, q, v, w, ev, arrays, caches), args.n)
     print(f"{'sum of pairs':>24s}: {total:8.1f} us, cached {total_c:7.1f} us")
     print(f"{'evaluate':>24s}: {us:8.1f} us, cached {us_c:7.1f} us")
 

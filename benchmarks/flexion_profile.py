@@ -66,7 +66,6 @@ def main():
         return out
 
     D.pair_loads = pair_loads_timed
-    D.PAIR_BY_PAIR = True      # evaluate then calls pair_loads per pair (else one contact_loads call)
     evaluate = D.evaluate
     I.evaluate = lambda *a, **k: timed("evaluate", evaluate, *a, **k)
     stiffness = I.contact_stiffness

@@ -48,12 +48,10 @@ def record(path):
         return orig(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache)
 
     D.pair_loads = logged
-    D.PAIR_BY_PAIR = True      # evaluate then calls pair_loads per pair, as logged
     try:
         run_flexion(ROOT, Path(tempfile.mkdtemp(prefix="pair_replay_")), [])
     finally:
         D.pair_loads = orig
-        D.PAIR_BY_PAIR = False
     data = {"calls": calls, "margins": {k: mg for k, mg in caches.values()}}
     with open(path, "wb") as fh:
         pickle.dump(data, fh)

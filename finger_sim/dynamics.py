@@ -8,9 +8,8 @@ from __future__ import annotations
 
 import numpy as np
 from numba import njit
-from numba.typed import List
 
-from .contact.law import contact_loads, pair_contact
+from .contact.law import pair_contact
 from .contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache
 from .forces.body_force import drag_forces, gravity_forces, point_forces
 from .forces.path import path_forces
@@ -81,11 +80,9 @@ def time_functions(model, t, ev):
         ev.pf_mag[i] = np.interp(t, tab[:, 0], tab[:, 1])
 
 
-def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None, lists=None):
+def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
     """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports). caches: one
-    descent cache per contact pair (contact_caches), or None. lists: `contact_lists(mesh_packs,
-    caches)`, with which all pairs take one kernel call instead of one call from Python each
-    (~10 us of argument handling apiece); the numbers are the same."""
+    descent cache per contact pair (contact_caches), or None."""
     m = model
     rotations(q, ev.rot)
     ev.f[:] = 0.0
@@ -108,12 +105,6 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None, lists=None)
                      m.joint_c, m.joint_cr, m.joint_drive, ev.drive_value,
                      x, q, ev.rot, v, w, ev.f, ev.tau,
                      ev.joint_pos, ev.joint_force, ev.joint_err_lin, ev.joint_err_rot)
-    if len(m.pair_names) and lists is not None and not PAIR_BY_PAIR:
-        contact_loads(lists[0], lists[1], m.body_mesh, m.pair_b1, m.pair_b2, m.pair_k, m.pair_e, m.pair_c,
-                      m.pair_mu, m.pair_vt, m.pair_grid, m.pair_normal, m.pair_dmax, x, ev.rot, v, w, ev.f, ev.tau,
-                      ev.pair_pieces, ev.pair_npieces, ev.pair_status, ev.pair_force, ev.pair_depth,
-                      ev.pair_volume, ev.pair_energy)
-        return ev
     if mesh_packs is None:
         mesh_packs = [mm.packed for mm in m.meshes]
     for p in range(len(m.pair_names)):
@@ -125,24 +116,6 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None, lists=None)
 
 
 _NO_CACHE = new_leaf_cache()
-
-# True: evaluate calls pair_loads once per pair even when given `lists` (the benchmarks that
-# time or log each pair's call set it). The numbers are the same either way
-# (tests/test_finger_builder.py).
-PAIR_BY_PAIR = False
-
-
-def contact_lists(mesh_packs, caches):
-    """(packs, caches) as numba typed Lists of the same arrays (the same memory) for evaluate's
-    single contact call: a typed List passes to a kernel as one object, where a tuple of
-    tuples unboxes each of its ~40 arrays. Made once by the owner of the lists (Integrator)."""
-    packs = List()
-    for pk in mesh_packs:
-        packs.append(pk)
-    cache_list = List()
-    for c in caches:
-        cache_list.append(c)
-    return packs, cache_list
 
 
 def contact_caches(model):

@@ -32,7 +32,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .dynamics import Evaluation, contact_caches, contact_lists, evaluate
+from .dynamics import Evaluation, contact_caches, evaluate
 from .jacobian import JacobianAssembler, body_radius, contact_stiffness
 from .quat import quat_from_rotvec, quat_mul, quat_normalize, quat_to_mat
 
@@ -106,7 +106,6 @@ class Integrator:
                 self._move_lim[6 * k + 3:6 * k + 6] = MAX_MOVE / rad if rad > 0.0 else np.inf
         self.mesh_packs = [mm.packed for mm in model.meshes]
         self.caches = contact_caches(model)
-        self.contact_lists = contact_lists(self.mesh_packs, self.caches) if len(model.pair_names) else None
         self.ev = Evaluation(model)
         self._ev_trial = Evaluation(model)
         self._ev_best = Evaluation(model)      # loads of the best Newton iterate of the step
@@ -132,7 +131,7 @@ class Integrator:
 
     def evaluate(self, t, x, q, v, w, ev=None):
         self.n_eval += 1
-        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_packs, self.caches, self.contact_lists)
+        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_packs, self.caches)
 
     def _trial(self, state, dt, u_new):
         """Positions and velocities at the end of the step for new velocities u_new."""

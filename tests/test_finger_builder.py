@@ -156,38 +156,3 @@ def test_holds_pose_the_finger_and_hold_only_the_flexion():
         load_finger(FINGER, sets=["welds.mcp.angle=10"])
     with pytest.raises(SpecError, match=r"holds\.pip: expected pip or dip, not also welded"):
         load_finger(FINGER, sets=["welds.pip.angle=30", "holds.pip.angle=30"])
-
-
-def test_one_call_for_all_pairs_gives_each_pair_s_own_call_s_numbers(model):
-    """evaluate's single contact_loads call (the integrator's path) and pair_loads once per pair
-    add the same loads, report the same pieces and leave the descent caches the same, to the
-    last bit, over a few nearby poses (reused caches included)."""
-    import finger_sim.dynamics as D
-    from finger_sim.simulate import Simulation
-    s = Simulation(model)
-    s.advance_to(0.02)      # the tendon's pull seats the bones: the joints' pairs touch
-    runs = []
-    try:
-        for by_pair in (True, False):
-            D.PAIR_BY_PAIR = by_pair
-            caches = D.contact_caches(model)
-            ev = D.Evaluation(model)
-            out = []
-            for k in range(4):
-                x = s.x.copy()
-                x[model.body_index("mp")] += 0.002 * k
-                D.evaluate(model, 0.0, x, s.q, s.v, s.w, ev, s.integ.mesh_packs, caches,
-                           D.contact_lists(s.integ.mesh_packs, caches))
-                out.append({n: getattr(ev, n).copy() for n in ("f", "tau", "pair_pieces", "pair_npieces",
-                                                               "pair_force", "pair_depth", "pair_volume",
-                                                               "pair_energy", "pair_status")})
-            runs.append((out, [c[1].copy() for c in caches]))
-    finally:
-        D.PAIR_BY_PAIR = False
-    (by_pair, meta_a), (one_call, meta_b) = runs
-    assert (by_pair[-1]["pair_npieces"] > 0).sum() >= 2
-    for a, b in zip(by_pair, one_call):
-        for n in a:
-            np.testing.assert_array_equal(a[n], b[n], err_msg=n)
-    for a, b in zip(meta_a, meta_b):
-        np.testing.assert_array_equal(a, b)

@@ -110,22 +110,6 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
 
 
 @njit(cache=True)
-def contact_loads(packs, caches, body_mesh, b1, b2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w,
-                  f, tau, pieces, npieces, status, force, depth, volume, energy):
-    """Every pair's `pair_contact` in turn, in one call from Python (each call from Python costs
-    ~10 us of argument handling). packs: typed List of the meshes' packed forms; caches: typed
-    List of the pairs' (leaves, meta); the per-pair arrays are the Model's pair_* fields; pieces
-    (npair, MAX_PIECES, PIECE_COLS + 2) and the per-pair results npieces ... energy are written."""
-    for p in range(b1.shape[0]):
-        i1 = b1[p]
-        i2 = b2[p]
-        leaves, meta = caches[p]
-        (npieces[p], status[p], force[p], depth[p], volume[p], energy[p]) = pair_contact(
-            packs[body_mesh[i1]], packs[body_mesh[i2]], i1, i2, K[p], e[p], C[p], mu[p], vs[p], grid_n[p],
-            normal_mode[p], dmax[p], x, rot, v, w, f, tau, pieces[p], leaves, meta)
-
-
-@njit(cache=True)
 def static_pair_loads(pieces, npc, i1, i2, K, e, x, f, tau):
     """The loads pair_contact adds at rest (v = w = 0: no damping, no friction), from the
     pieces it reported at this pose (world pieces_out rows): the same arithmetic, so the same
