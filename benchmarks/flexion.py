@@ -12,7 +12,9 @@ PIP 60 and FDP force at PIP 90, with the means. The path across the faceted forc
 is chaotic: a change that moves the force in its last bits moves one run's evaluation count
 by up to 20 % (5.7k-7.4k on one commit), so compare commits on the mean. A run can also go
 down another path of the flexion (the DIP palmar plate catching: DIP 33 deg at PIP 60
-instead of 59; README); the last line counts those. A sloppier integration makes them more
+instead of 59, README; or a milder branch with DIP on track at PIP 60 but the FDP at 18
+instead of 24.5 N at PIP 90, seen with dt_max 0.02 and stall_tol 5); the last line counts
+those, against the medians of the six runs. A sloppier integration makes them more
 often, but so, now and then, does a change to the force's last bits alone (1 of 6 runs
 once), so an off-path run says more about a setting than about a bit-level kernel change
 (check those with pair_replay.py --against).
@@ -107,18 +109,27 @@ def main():
             o = Path(tempfile.mkdtemp(prefix="flexion_bench_"))
             run_flexion(ROOT, o, [*args.set, f"integrator.dt={dt}"])
             runs.append((dt, json.loads((o / "run.json").read_text()), json.loads((o / "summary.json").read_text())))
-        ref = summ.get("dip_at_pip_60_deg")
+        # the path most runs take: the medians of the runs' DIP at PIP 60 and FDP at PIP 90
+        d_ref = _median([sm.get("dip_at_pip_60_deg") for _, _, sm in runs])
+        f_ref = _median([sm.get("fdp_force_at_pip_90_N") for _, _, sm in runs])
         other = 0
         for dt, r, sm in runs:
             d60, f90 = sm.get("dip_at_pip_60_deg"), sm.get("fdp_force_at_pip_90_N")
-            off = ref is None or d60 is None or abs(d60 - ref) > 1.0
+            off = (d_ref is None or d60 is None or abs(d60 - d_ref) > 1.0
+                   or (f_ref is not None and (f90 is None or abs(f90 - f_ref) > 2.0)))
             other += off
             print(f"initial dt {dt:.2e} s     {r['force_evaluations']:6d} evaluations, {r['steps']} steps, "
                   f"{r.get('contact_stiffnesses', 0)} refreshes, {r['wall_time_s']:6.2f} s; DIP at PIP 60 "
                   f"{_num(d60)} deg, FDP at PIP 90 {_num(f90)} N{'  (another path)' if off else ''}")
         print(f"mean of the {len(runs)}            {np.mean([r['force_evaluations'] for _, r, _ in runs]):8.0f} "
               f"evaluations, {np.mean([r['wall_time_s'] for _, r, _ in runs]):6.2f} s; {other} of {len(runs)} "
-              "off the default run's path (DIP at PIP 60 more than 1 deg from it)")
+              f"off the path most take (DIP at PIP 60 more than 1 deg from {_num(d_ref)}, or FDP at PIP 90 "
+              f"more than 2 N from {_num(f_ref)})")
+
+
+def _median(values):
+    vals = [v for v in values if v is not None]
+    return float(np.median(vals)) if vals else None
 
 
 def _num(v):
