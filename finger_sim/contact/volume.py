@@ -311,7 +311,8 @@ def index_bits(n):
 
 @njit(cache=True, inline="always")
 def _edge_key(mesh, lo, hi, bits):
-    """Key of edge lo < hi of mesh A (>= 0) or B (< 0); keys sort by (mesh B first, lo, hi)."""
+    """Key of edge lo < hi of mesh A (>= 0) or B (< 0). A's keys sort by (lo, hi), B's before
+    them in reverse (lo, hi) order: the order of the (lo * n + hi) keys they replace."""
     code = (lo << bits) | hi
     return code if mesh == 0 else -(code + 1)
 
