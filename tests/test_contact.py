@@ -505,7 +505,7 @@ def test_edge_keys_sort_as_the_index_products_and_decode_with_shifts():
     """The packed edge keys ((lo << bits) | hi, B's negated) order any set of edges as the
     keys lo * n + hi (B's negated) do, so the kernel's sorts keep their order; and lo, hi
     come back with a shift and a mask."""
-    from finger_sim.contact.volume import _edge_key, index_bits
+    from finger_sim.contact.volume import _edge_ends, _edge_key, index_bits
     rng = np.random.default_rng(3)
     for n in (3, 1000, 1024, 1025, 40961):
         bits = index_bits(n)
@@ -516,6 +516,6 @@ def test_edge_keys_sort_as_the_index_products_and_decode_with_shifts():
         old = np.where(mesh == 0, lo * n + hi, -(lo * n + hi + 1))
         new = np.array([_edge_key(int(m), int(a), int(b), bits) for m, a, b in zip(mesh, lo, hi)])
         np.testing.assert_array_equal(np.argsort(old, kind="stable"), np.argsort(new, kind="stable"))
-        code = np.where(new >= 0, new, -new - 1)
-        np.testing.assert_array_equal(code >> bits, lo)
-        np.testing.assert_array_equal(code & ((1 << bits) - 1), hi)
+        ends = np.array([_edge_ends(int(k), bits) for k in new])
+        np.testing.assert_array_equal(ends[:, 0], lo)
+        np.testing.assert_array_equal(ends[:, 1], hi)

@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, 36)
+# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, 37)
 from .geometry import unpack_mesh
 from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
 

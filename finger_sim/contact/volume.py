@@ -318,6 +318,13 @@ def _edge_key(mesh, lo, hi, bits):
 
 
 @njit(cache=True, inline="always")
+def _edge_ends(key, bits):
+    """(lo, hi) of an edge key of a mesh with index_bits `bits`: the inverse of _edge_key."""
+    code = key if key >= 0 else -key - 1
+    return code >> bits, code & ((1 << bits) - 1)
+
+
+@njit(cache=True, inline="always")
 def _record(mesh, pi, qi, bits, s, leaving):
     """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
@@ -435,16 +442,13 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, see
                 kmax = k
             j += 1
         if key >= 0:
-            lo = key >> bitsA
-            hi = key & ((1 << bitsA) - 1)
+            lo, hi = _edge_ends(key, bitsA)
             st = stateA
             seedA[nsa] = lo
             seedA[nsa + 1] = hi
             nsa += 2
         else:
-            kk = -key - 1
-            lo = kk >> bitsB
-            hi = kk & ((1 << bitsB) - 1)
+            lo, hi = _edge_ends(key, bitsB)
             st = stateB
             seedB[nsb] = lo
             seedB[nsb + 1] = hi
@@ -1391,11 +1395,12 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     for k in range(ncr):
         key = crossed[k]
         if key >= 0:
-            if stateA[key >> bitsA] == 1 and stateA[key & ((1 << bitsA) - 1)] == 1:
+            lo, hi = _edge_ends(key, bitsA)
+            if stateA[lo] == 1 and stateA[hi] == 1:
                 reA = True
         else:
-            kk = -key - 1
-            if stateB[kk >> bitsB] == 1 and stateB[kk & ((1 << bitsB) - 1)] == 1:
+            lo, hi = _edge_ends(key, bitsB)
+            if stateB[lo] == 1 and stateB[hi] == 1:
                 reB = True
     for kv in range(ninA):
         v = insA[kv]
