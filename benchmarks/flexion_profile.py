@@ -54,10 +54,10 @@ def main():
 
     pair_loads = D.pair_loads
 
-    def pair_loads_timed(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache=None):
+    def pair_loads_timed(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache=None, jac=None):
         t0 = time.perf_counter()      # the bookkeeping counts with the pair, not the caller
         recorded = None if cache is None else cache[1][:CACHE_RING].copy()   # count, margin, pose, box
-        out = pair_loads(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache)
+        out = pair_loads(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache, jac)
         rebuilt = cache is not None and not np.array_equal(recorded, cache[1][:CACHE_RING])
         kind = "no cache" if cache is None else ("build" if rebuilt else "use")
         key = ("pair", model.pair_names[p], kind, "refresh" if where[-1] == "refresh" else "residual")

@@ -4,7 +4,8 @@
 
 A flexion's wall time on this VM moves by +-20 % from run to run, more than most kernel
 changes. This records every contact-pair call of one default flexion (the pair, B's pose in
-A's frame and the descent cache it used: residuals and stiffness refreshes alike, 21k calls)
+A's frame, the descent cache it used, and whether it asked for the loads' derivatives: residuals
+and stiffness refreshes alike, 21k calls)
 once, to FILE (default /tmp/finger_pair_calls.pkl; reused when it exists), then replays
 them through `contact.volume.overlap_pieces` with fresh caches, so the caches rebuild and
 are reused exactly as in the run. Printed per pair: microseconds per call that rebuilt its
@@ -39,13 +40,13 @@ def record(path):
     calls, caches = [], {}
     orig = D.pair_loads
 
-    def logged(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache=None):
+    def logged(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache=None, jac=None):
         i1, i2 = model.pair_b1[p], model.pair_b2[p]
         key = None
         if cache is not None:
             key = caches.setdefault(id(cache[1]), (len(caches), float(cache[1][1])))[0]
-        calls.append((int(p), key, rot[i1].T @ rot[i2], rot[i1].T @ (x[i2] - x[i1])))
-        return orig(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache)
+        calls.append((int(p), key, rot[i1].T @ rot[i2], rot[i1].T @ (x[i2] - x[i1]), jac is not None))
+        return orig(model, p, mesh_packs, x, rot, v, w, f, tau, pieces, cache, jac)
 
     D.pair_loads = logged
     try:
@@ -68,12 +69,17 @@ def replay(mod, pairs, normal, data, keep=False):
     cnt = np.zeros((npair, 2))
     tested = np.zeros(npair)
     res = [] if keep else None
-    for p, key, R, t in data["calls"]:
+    deriv = hasattr(mod, "overlap_with_derivatives")
+    dout = np.zeros((mod.MAX_PIECES, mod.DERIV_COLS)) if deriv else None
+    for p, key, R, t, *flag in data["calls"]:
         A, B = pairs[p]
         leaves, meta = caches[key] if key is not None else mod.new_leaf_cache()
         pose = meta[11:14].copy()
         t0 = time.perf_counter()
-        n, _ = mod.overlap_pieces(A, B, R, t, 0, out, diag, normal[p], leaves, meta)
+        if deriv and flag and flag[0]:
+            n, _ = mod.overlap_with_derivatives(A, B, R, t, 0, out, diag, normal[p], leaves, meta, dout)
+        else:
+            n, _ = mod.overlap_pieces(A, B, R, t, 0, out, diag, normal[p], leaves, meta)
         dt = time.perf_counter() - t0
         use = int(np.array_equal(pose, meta[11:14]) and meta[0] >= 0)
         sec[p, use] += dt

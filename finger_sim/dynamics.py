@@ -116,6 +116,7 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
 
 
 _NO_CACHE = new_leaf_cache()
+_NO_JAC = np.zeros((0, 6))
 
 
 def contact_caches(model):
@@ -124,12 +125,13 @@ def contact_caches(model):
     return [new_leaf_cache(model.integrator["cache_margin"]) for _ in model.pair_names]
 
 
-def pair_loads(model, p, mesh_packs, x, rot, v, w, f, tau, pieces_out, cache=None):
+def pair_loads(model, p, mesh_packs, x, rot, v, w, f, tau, pieces_out, cache=None, jac=None):
     """Contact pair p's loads added into f, tau with the model's law parameters;
-    returns pair_contact's (npieces, status, force N, depth mm, volume mm^3, energy N mm)."""
+    returns pair_contact's (npieces, status, force N, depth mm, volume mm^3, energy N mm).
+    jac (12, 6): also their static derivative against body 2's motion (law.pair_stiffness)."""
     m = model
     i1, i2 = m.pair_b1[p], m.pair_b2[p]
     return pair_contact(mesh_packs[m.body_mesh[i1]], mesh_packs[m.body_mesh[i2]], i1, i2,
                         m.pair_k[p], m.pair_e[p], m.pair_c[p], m.pair_mu[p], m.pair_vt[p],
                         m.pair_grid[p], m.pair_normal[p], m.pair_dmax[p], x, rot, v, w, f, tau, pieces_out,
-                        *(cache if cache is not None else _NO_CACHE))
+                        *(cache if cache is not None else _NO_CACHE), _NO_JAC if jac is None else jac)

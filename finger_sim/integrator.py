@@ -18,7 +18,8 @@ elements' analytic terms plus the contact stiffness by finite differences of eac
 once per stiffness_every steps and after each failed step (jacobian.contact_stiffness:
 the geometric stiffness of contact normals that turn as conforming surfaces slide, F / gap
 sideways, which the analytic term lacks and without which Newton overshoots sideways once dt
-is large). A step whose Newton has not converged in max_newton iterations (or, with
+is large); with contact_stiffness: analytic that stiffness is the exact derivative of each
+pair's faceted loads (law.pair_stiffness, one overlap per pair instead of 6). A step whose Newton has not converged in max_newton iterations (or, with
 no_descent: fail, whose backtracking finds no descent) is retried at dt / retry_shrink
 (default 4); one that
 took at most grow_newton iterations (default 6) lets dt grow by 1.5 up to dt_max (simulate.py).
@@ -119,6 +120,7 @@ class Integrator:
         self._Kc = None         # K_fd - K_normal of the last contact-stiffness refresh
         self._Kc_age = 0        # steps since that refresh
         self.stiffness_every = int(cfg.get("stiffness_every", 1))
+        self.analytic_contact = cfg.get("contact_stiffness", "fd") == "analytic"
         self.no_descent = cfg.get("no_descent", "continue")
 
     # --- state <-> vector
@@ -178,7 +180,7 @@ class Integrator:
                         - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
             K_fd = contact_stiffness(self.m, self.mesh_packs, a.col, self.ndof, x, q, self.ev.pair_depth,
                                      caches=self.caches, pieces=self.ev.pair_pieces,
-                                     npieces=self.ev.pair_npieces)
+                                     npieces=self.ev.pair_npieces, analytic=self.analytic_contact)
             self.n_contact_fd += 1
             self._Kc, self._Kc_age = K_fd - K_normal, 0
         self._Kc_age += 1

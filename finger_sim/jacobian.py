@@ -52,8 +52,24 @@ def _second_body_columns(K, w0, c1, c2, r):
         K[:, c2 + 3 + k] = -turn[:, k] - D1t @ er[:, k] - D1r[:, k]
 
 
+def _add_pair_block(K, jac, f, tau, col, i1, i2, x):
+    """K += -dW/dd of one pair from jac = dW/d(body 2's twist) (law.pair_stiffness, rows f1,
+    tau1, f2, tau2): body 2's columns are -jac, body 1's follow from the loads' dependence on
+    the relative pose alone (_second_body_columns with the bodies' roles swapped)."""
+    K12 = np.zeros((12, 12))
+    K12[:, 6:12] = -jac
+    w0 = np.concatenate((f[i1], tau[i1], f[i2], tau[i2]))
+    _second_body_columns(K12, w0, 6, 0, x[i2] - x[i1])
+    for r, br in ((0, i1), (6, i2)):
+        if col[br] < 0:
+            continue
+        for c, bc in ((0, i1), (6, i2)):
+            if col[bc] >= 0:
+                K[col[br]:col[br] + 6, col[bc]:col[bc] + 6] += K12[r:r + 6, c:c + 6]
+
+
 def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False,
-                      pieces=None, npieces=None):
+                      pieces=None, npieces=None, analytic=False):
     """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
     finite differences of each pair alone (6 per free body of the pair), d = (COM
     translation mm, world rotation vector rad) per free body. Unlike the normal-only analytic
@@ -65,7 +81,10 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
     dependence on the relative pose alone (_second_body_columns); full=True differences both.
     pieces, npieces: the pairs' pieces as an evaluation at exactly (x, q) reported them
     (Evaluation.pair_pieces, pair_npieces); the loads at the pose itself then come from
-    them (law.static_pair_loads, the same numbers) instead of one more overlap per pair."""
+    them (law.static_pair_loads, the same numbers) instead of one more overlap per pair.
+    analytic=True: each pair's stiffness is the exact derivative of its faceted loads instead
+    (law.pair_stiffness: one overlap per pair, not 6; it agrees with these differences to
+    ~1e-3 as the step goes to 0), with the differences only for a pair it cannot take."""
     from .dynamics import pair_loads
     m = model
     K = np.zeros((ndof, ndof))
@@ -89,9 +108,18 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
                 w[col[b] + 3:col[b] + 6] = tau[b]
         return w
 
+    jac = np.zeros((12, 6))
     for p in range(len(m.pair_names)):
         i1, i2 = m.pair_b1[p], m.pair_b2[p]
         cache = caches[p] if caches is not None else None
+        if analytic and (col[i1] >= 0 or col[i2] >= 0):
+            f[:] = 0.0
+            tau[:] = 0.0
+            pair_loads(m, p, mesh_packs, x, rot, zero, zero, f, tau, scratch, cache, jac)
+            if np.isfinite(jac[0, 0]):
+                if np.any(jac):
+                    _add_pair_block(K, jac, f, tau, col, i1, i2, x)
+                continue
 
         def wrench(xx, rr, w):
             f[:] = 0.0

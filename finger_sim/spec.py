@@ -291,7 +291,7 @@ INTEGRATOR_KEYS = {"dt", "dt_min", "dt_max", "theta", "t_end", "output_dt", "new
                    "solver", "force_tol", "torque_tol", "static_dt", "max_move", "stabilization",
                    "drag", "residual_tol", "cache_margin", "grow_newton", "retry_shrink",
                    "stiffness_every", "no_descent", "residual_tol_moment", "stall_tol",
-                   "trust_rotation"}
+                   "trust_rotation", "contact_stiffness"}
 LIMIT_KEYS = {"max_penetration", "box", "max_speed"}
 PRIMITIVES = ("sphere", "box", "cylinder", "socket")
 MESH_SUFFIXES = (".stl", ".obj", ".ply")
@@ -486,6 +486,9 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # when Newton's backtracking finds no descent: continue from the last update tried,
         # or fail the step at once (a force jump: the finger)
         "no_descent": c.choice(integ, "no_descent", "integrator", ("continue", "fail"), default="continue"),
+        # jacobian: hybrid's contact stiffness: finite differences of each pair (fd), or the
+        # exact derivative of its faceted loads (analytic: one overlap per pair, not 6)
+        "contact_stiffness": c.choice(integ, "contact_stiffness", "integrator", ("fd", "analytic"), default="fd"),
     }
     ig = out["integrator"]
     th = ig["theta"]

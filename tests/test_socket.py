@@ -135,3 +135,52 @@ def test_loads_held_after_each_step_are_those_of_the_state_it_returns():
         np.testing.assert_allclose(ev.f[b], f, rtol=1e-9, atol=1e-9)
         np.testing.assert_allclose(ev.tau[b], tau, rtol=1e-9, atol=1e-9)
         assert ev.pair_depth[0] == depth
+
+
+def test_analytic_contact_stiffness_is_the_limit_of_the_differences():
+    """The exact derivative of the faceted contact loads (law.pair_stiffness: the centroid
+    moved by Reynolds transport of B's surface inside A, the closest points on their faces,
+    the interpolated normals with them) against one-sided differences of the loads: both free
+    bodies' columns of a tilted free socket pressed off-centre by a ball. The differences'
+    error shrinks with their step (first order) towards the analytic matrix."""
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    m = _free_socket_model()
+    sim = Simulation(m)
+    sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
+    a = JacobianAssembler(m, m.free_bodies)
+    args = (m, sim.integ.mesh_packs, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth)
+    K_an = contact_stiffness(*args, analytic=True)
+    scale = np.abs(K_an).max()
+    assert scale > 100.0
+    err = [np.abs(contact_stiffness(*args, step=h, full=True) - K_an).max() / scale for h in (1e-4, 1e-5)]
+    assert err[1] < 1e-4            # measured 2.9e-6 (and 2.9e-5 at 1e-4, 2.9e-7 at 1e-6)
+    assert err[1] < 0.2 * err[0]
+
+
+def test_analytic_contact_stiffness_of_a_ball_on_a_plane():
+    """A ball (r = 5) pressed h = 0.05 mm into a flat block: F = K x along the plane's normal,
+    so the ball's stiffness is K along z and nothing sideways (a plane turns no normal:
+    no geometric stiffness), and the block feels the opposite."""
+    from finger_sim.compile import compile_scene
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    from finger_sim.spec import validate_scene
+    h = 0.05
+    scene = {"name": "ball_on_plane",
+             "bodies": {"block": {"mesh": {"primitive": "box", "extents": [20, 20, 4]}, "mass": 1.0,
+                                  "position": [0.0, 0.0, -2.0]},
+                        "ball": {"mesh": {"primitive": "sphere", "radius": 5, "subdivisions": 5}, "mass": 1.0,
+                                 "position": [0.13, -0.07, 5.0 - h]}},
+             "contacts": [{"bodies": ["ball", "block"], "stiffness": 1000, "exponent": 1, "normal": "smooth"}]}
+    m = compile_scene(validate_scene(scene, "ball_on_plane"))
+    sim = Simulation(m)
+    sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
+    a = JacobianAssembler(m, m.free_bodies)
+    K = contact_stiffness(m, sim.integ.mesh_packs, a.col, a.ndof, sim.x, sim.q, sim.ev.pair_depth, analytic=True)
+    ball, block = a.col[m.body_index("ball")], a.col[m.body_index("block")]
+    k = m.pair_k[0]
+    x = sim.ev.pair_depth[0]
+    assert x == pytest.approx(h, rel=0.02)
+    assert K[ball + 2, ball + 2] == pytest.approx(k, rel=0.01)
+    assert K[block + 2, ball + 2] == pytest.approx(-k, rel=0.01)
+    assert abs(K[ball, ball]) < 0.01 * k and abs(K[ball + 1, ball + 1]) < 0.01 * k
+    assert abs(K[ball + 2, ball]) < 0.01 * k and abs(K[ball, ball + 2]) < 0.01 * k

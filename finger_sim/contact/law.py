@@ -19,9 +19,9 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, 37)
+# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, pose derivatives, 38)
 from .geometry import unpack_mesh
-from .volume import overlap_pieces, MAX_PIECES, PIECE_COLS
+from .volume import DERIV_COLS, MAX_PIECES, PIECE_COLS, overlap_with_derivatives
 
 
 @njit(cache=True)
@@ -52,11 +52,14 @@ def _add_piece_load(f, tau, i1, i2, r1, r2, Fv):
 
 @njit(cache=True)
 def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, rot, v, w, f, tau, pieces_out,
-                 leaves, meta):
+                 leaves, meta, jac):
     """Add the contact loads of one pair into f, tau. Ap, Bp: the meshes' packed forms
     (ContactMesh.packed). pieces_out (MAX_PIECES, PIECE_COLS + 2) receives each piece in
     world coordinates plus its force and x_dot. leaves, meta: the pair's descent cache
-    (volume.new_leaf_cache).
+    (volume.new_leaf_cache). jac (12, 6), or no rows: receives dW/d(a, theta), the static
+    loads W = (f1, tau1, f2, tau2) (N, N mm; world) against a twist of body 2 about its COM
+    (a mm, theta rad; world), exactly for the faceted geometry (pair_stiffness); its [0, 0]
+    is NaN where a piece has no such derivative (use finite differences).
     Returns (npieces, status, total normal force N, max depth mm, total volume mm^3, energy N mm).
     """
     A = unpack_mesh(Ap[0], Ap[1], Ap[2], Ap[3], Ap[4], Ap[5])
@@ -66,7 +69,12 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
     Rr = R1.T @ R2
     tr = R1.T @ (x[i2] - x[i1])
     raw = np.zeros((MAX_PIECES, PIECE_COLS))
-    npc, status = overlap_pieces(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode, leaves, meta)
+    want = jac.shape[0] > 0
+    draw = np.zeros((MAX_PIECES if want else 0, DERIV_COLS))
+    npc, status = overlap_with_derivatives(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode,
+                                           leaves, meta, draw)
+    if want:
+        pair_stiffness(jac, raw, draw, npc, R1, x[i1], x[i2], K, e)
     ftot = 0.0
     depth = 0.0
     vol = 0.0
@@ -107,6 +115,68 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
         vol += raw[k, 0]
         energy += K * xd ** (e + 1.0) / (e + 1.0)
     return npc, status, ftot, depth, vol, energy
+
+
+@njit(cache=True)
+def _skew(r):
+    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+
+
+@njit(cache=True)
+def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
+    """jac (12, 6) <- dW/d(a, theta) of the static loads W = (f1, tau1, f2, tau2) of a pair's
+    pieces (raw, body 1's frame) against a twist of body 2 about its COM x2 (world), from
+    each piece's derivatives (draw: volume._piece_derivative). Per piece F = K x^e along n,
+    +F n at P1 on body 1, -F n at P2 on body 2:
+        dFv = n dF + F dn,                     dF = K e x^(e - 1) dx
+        dtau1 = dP1 x Fv + r1 x dFv,           r1 = P1 - x1
+        dtau2 = -(dP2 - da) x Fv - r2 x dFv,   r2 = P2 - x2
+    jac[0, 0] = NaN when a piece has no derivative."""
+    jac[:, :] = 0.0
+    RT = np.ascontiguousarray(R1.T)
+    for k in range(npc):
+        d = draw[k]
+        if d[0] != 1.0:
+            jac[0, 0] = np.nan
+            return
+        xd = raw[k, 13]
+        if xd <= 0.0:
+            continue
+        # world: vectors R1 v, derivatives against a world twist R1 D R1^T per 3 x 3 block
+        n = R1 @ raw[k, 10:13]
+        p1 = x1 + R1 @ raw[k, 4:7]
+        p2 = x1 + R1 @ raw[k, 7:10]
+        dx = np.zeros(6)
+        dx[0:3] = R1 @ d[1:4]
+        dx[3:6] = R1 @ d[4:7]
+        dP1 = np.zeros((3, 6))
+        dP2 = np.zeros((3, 6))
+        dn = np.zeros((3, 6))
+        for blk in range(2):
+            c0 = 3 * blk
+            A1 = np.zeros((3, 3))
+            A2 = np.zeros((3, 3))
+            A3 = np.zeros((3, 3))
+            for i in range(3):
+                for j in range(3):
+                    A1[i, j] = d[7 + 6 * i + c0 + j]
+                    A2[i, j] = d[25 + 6 * i + c0 + j]
+                    A3[i, j] = d[43 + 6 * i + c0 + j]
+            dP1[:, c0:c0 + 3] = R1 @ A1 @ RT
+            dP2[:, c0:c0 + 3] = R1 @ A2 @ RT
+            dn[:, c0:c0 + 3] = R1 @ A3 @ RT
+        F = K * xd ** e
+        dF = (K * e * xd ** (e - 1.0)) * dx
+        Fv = F * n
+        dFv = np.outer(n, dF) + F * dn
+        SF = _skew(Fv)
+        jac[0:3] += dFv
+        jac[3:6] += -SF @ dP1 + _skew(p1 - x1) @ dFv
+        jac[6:9] -= dFv
+        dq = dP2.copy()
+        for i in range(3):
+            dq[i, i] -= 1.0
+        jac[9:12] += SF @ dq - _skew(p2 - x2) @ dFv
 
 
 @njit(cache=True)

@@ -1094,8 +1094,49 @@ def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
 
 
 @njit(cache=True, inline="always")
+def _add_surface_moments(mom, pc, ax, ay, az, px, py, pz, qx, qy, qz):
+    """Surface moments of triangle (a, p, q) with area vector s (its share of B's surface
+    inside A, for the pose derivative of the overlap): mom[pc, 3 j + l] += int y_j n_l dA,
+    mom[pc, 9 + 6 k + m(i, j)] += int y_i y_j n_k dA (m: xx, yy, zz, xy, xz, yz), exact for a
+    flat triangle: int y y^T dA = (A / 12)(sum of v v^T over the corners + S S^T), S their sum."""
+    ex, ey, ez = px - ax, py - ay, pz - az
+    fx, fy, fz = qx - ax, qy - ay, qz - az
+    s0 = 0.5 * (ey * fz - ez * fy)
+    s1 = 0.5 * (ez * fx - ex * fz)
+    s2 = 0.5 * (ex * fy - ey * fx)
+    gx = (ax + px + qx) / 3.0
+    gy = (ay + py + qy) / 3.0
+    gz = (az + pz + qz) / 3.0
+    mom[pc, 0] += gx * s0
+    mom[pc, 1] += gx * s1
+    mom[pc, 2] += gx * s2
+    mom[pc, 3] += gy * s0
+    mom[pc, 4] += gy * s1
+    mom[pc, 5] += gy * s2
+    mom[pc, 6] += gz * s0
+    mom[pc, 7] += gz * s1
+    mom[pc, 8] += gz * s2
+    Sx, Sy, Sz = 3.0 * gx, 3.0 * gy, 3.0 * gz
+    mxx = (ax * ax + px * px + qx * qx + Sx * Sx) / 12.0
+    myy = (ay * ay + py * py + qy * qy + Sy * Sy) / 12.0
+    mzz = (az * az + pz * pz + qz * qz + Sz * Sz) / 12.0
+    mxy = (ax * ay + px * py + qx * qy + Sx * Sy) / 12.0
+    mxz = (ax * az + px * pz + qx * qz + Sx * Sz) / 12.0
+    myz = (ay * az + py * pz + qy * qz + Sy * Sz) / 12.0
+    for k in range(3):
+        sk = s0 if k == 0 else (s1 if k == 1 else s2)
+        o = 9 + 6 * k
+        mom[pc, o] += mxx * sk
+        mom[pc, o + 1] += myy * sk
+        mom[pc, o + 2] += mzz * sk
+        mom[pc, o + 3] += mxy * sk
+        mom[pc, o + 4] += mxz * sk
+        mom[pc, o + 5] += myz * sk
+
+
+@njit(cache=True, inline="always")
 def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, table, order, cr_s, cr_exit,
-                       cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o):
+                       cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o, momB):
     """The parts of triangle `tri`'s edges inside the other solid, as cones of the fan
     from its first corner (the triangle's share of the overlap's boundary along its edges)."""
     acc = accA if mesh == 0 else accB
@@ -1141,6 +1182,8 @@ def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, t
                 pc = item_piece[idx[p]]
                 if pc >= 0:
                     _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
+                    if mesh == 1 and momB.shape[0] > 0:
+                        _add_surface_moments(momB, pc, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
             continue
         # inside before an exit, after an entry
         s0 = 0.0
@@ -1156,18 +1199,22 @@ def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, t
             if inside and pc >= 0 and s1 > s0:
                 _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
                           px + s1 * dx, py + s1 * dy, pz + s1 * dz)
+                if mesh == 1 and momB.shape[0] > 0:
+                    _add_surface_moments(momB, pc, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
+                                         px + s1 * dx, py + s1 * dy, pz + s1 * dz)
             s0 = s1
 
 
 @njit(cache=True)
 def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
                    crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB, idxA, idxB,
-                   item_piece, loc_tri, loc_mesh, piece, nloc, npiece, inpA, inpB):
+                   item_piece, loc_tri, loc_mesh, piece, nloc, npiece, inpA, inpB, momB):
     """Volume, first moment and area vectors of each overlap piece, exactly, for the
     polyhedra as meshed: the overlap's boundary is A's surface inside B plus B's inside A
     (each with its own outward normal), made of whole inside triangles and, on crossing
     triangles, the inside parts of their edges and the triangle-triangle intersection
-    segments. Returns (accA, accB) (npiece, 7): [V, V*c (3), area vector (3)] of each side."""
+    segments. Returns (accA, accB) (npiece, 7): [V, V*c (3), area vector (3)] of each side.
+    momB (npiece, 27), or no rows: B's side's surface moments (_add_surface_moments) added."""
     bitsA = index_bits(vA.shape[0])
     bitsB = index_bits(vb.shape[0])
     accA = np.zeros((npiece, 7))
@@ -1192,6 +1239,9 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
             if inpB[tri] == 0 and stateB[i0] == 1 and stateB[i1] == 1 and stateB[i2] == 1:
                 _add_cone(accB, pc, ox, oy, oz, vb[i0, 0], vb[i0, 1], vb[i0, 2], vb[i1, 0], vb[i1, 1],
                           vb[i1, 2], vb[i2, 0], vb[i2, 1], vb[i2, 2])
+                if momB.shape[0] > 0:
+                    _add_surface_moments(momB, pc, vb[i0, 0], vb[i0, 1], vb[i0, 2], vb[i1, 0], vb[i1, 1],
+                                         vb[i1, 2], vb[i2, 0], vb[i2, 1], vb[i2, 2])
     # crossing triangles: inside parts of their edges
     buf_s = np.empty(64)
     buf_e = np.empty(64, np.int64)
@@ -1202,12 +1252,12 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
         if inpA[ta] == 1:
             inpA[ta] = 2
             _edge_inside_parts(vA, fA, ta, 0, bitsA, stateA, idxA, item_piece, crossed, table, order, cr_s, cr_exit,
-                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
+                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o, momB)
         tb = pair_b[k]
         if inpB[tb] == 1:
             inpB[tb] = 2
             _edge_inside_parts(vb, fB, tb, 1, bitsB, stateB, idxB, item_piece, crossed, table, order, cr_s, cr_exit,
-                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o)
+                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o, momB)
     # intersection segments: the crossing points of one pair, contiguous in xpt; the
     # segment runs along nA x nB on A (so A's inside part lies on its left) and back on B
     g = 0
@@ -1246,6 +1296,9 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
                 j0 = fB[tb, 0]
                 _add_cone(accB, pc, ox, oy, oz, vb[j0, 0], vb[j0, 1], vb[j0, 2], xpt[hi, 0], xpt[hi, 1],
                           xpt[hi, 2], xpt[lo, 0], xpt[lo, 1], xpt[lo, 2])
+                if momB.shape[0] > 0:
+                    _add_surface_moments(momB, pc, vb[j0, 0], vb[j0, 1], vb[j0, 2], xpt[hi, 0], xpt[hi, 1],
+                                         xpt[hi, 2], xpt[lo, 0], xpt[lo, 1], xpt[lo, 2])
         g = h
     for k in range(npair):
         inpA[pair_a[k]] = 0
@@ -1278,8 +1331,172 @@ def _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB):
     return nrm
 
 
+DERIV_COLS = 61         # per piece: ok flag, dx (6), dP1 (3 x 6), dP2 (3 x 6), dn (3 x 6)
+
+
+@njit(cache=True, inline="always")
+def _skew_into(M, c0, r, sign):
+    """M[:, c0:c0 + 3] += sign [r]x (the matrix of r x .)."""
+    M[0, c0 + 1] -= sign * r[2]
+    M[0, c0 + 2] += sign * r[1]
+    M[1, c0 + 0] += sign * r[2]
+    M[1, c0 + 2] -= sign * r[0]
+    M[2, c0 + 0] -= sign * r[1]
+    M[2, c0 + 1] += sign * r[0]
+
+
+@njit(cache=True)
+def _feature_maps(w, V, F, tri):
+    """Closest point P = sum w_a v_a on triangle tri, found for a query point q: how P and
+    the weights w move with q (first order, the triangle fixed): dP = Pm dq, dw = Wm dq.
+    On the face (all w > 0) P is q projected on the plane, on an edge (one w = 0) on the edge
+    line, at a corner (two w = 0) P stays."""
+    Pm = np.zeros((3, 3))
+    Wm = np.zeros((3, 3))
+    i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
+    nz = 0
+    for a in range(3):
+        if w[a] != 0.0:
+            nz += 1
+    if nz == 3:
+        e1 = np.array([V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]])
+        e2 = np.array([V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]])
+        g11, g12, g22 = e1 @ e1, e1 @ e2, e2 @ e2
+        det = g11 * g22 - g12 * g12
+        nu = np.cross(e1, e2)
+        nu /= math.sqrt(nu @ nu)
+        for i in range(3):
+            for j in range(3):
+                Pm[i, j] = (1.0 if i == j else 0.0) - nu[i] * nu[j]
+            Wm[1, i] = (g22 * e1[i] - g12 * e2[i]) / det
+            Wm[2, i] = (g11 * e2[i] - g12 * e1[i]) / det
+            Wm[0, i] = -Wm[1, i] - Wm[2, i]
+    elif nz == 2:
+        ia = 0 if w[0] != 0.0 else 1
+        ib = 2 if w[2] != 0.0 else 1
+        va, vb = F[tri, ia], F[tri, ib]
+        e = np.array([V[vb, 0] - V[va, 0], V[vb, 1] - V[va, 1], V[vb, 2] - V[va, 2]])
+        L2 = e @ e
+        for i in range(3):
+            for j in range(3):
+                Pm[i, j] = e[i] * e[j] / L2
+            Wm[ib, i] = e[i] / L2
+            Wm[ia, i] = -e[i] / L2
+    return Pm, Wm
+
+
+@njit(cache=True)
+def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, normal_mode, tri1, w1, vA, fA, vnA,
+                      tri2, w2, vb, fB, vnB, R):
+    """d (DERIV_COLS,) <- how one piece's depth x, closest points P1, P2 and normal n move
+    when body B moves by a small twist (a mm, theta rad) about its COM t, all in A's frame:
+    d = [ok, dx/d(a, theta) (6), dP1 (3 x 6), dP2 (3 x 6), dn (3 x 6)] (row-major blocks).
+    The centroid c = M / V moves as B's surface inside A does (Reynolds transport: dV =
+    int_SB u.n dA, dM = int_SB y (u.n) dA, u = a + theta x (y - t); mom and sv are the
+    surface moments and area vector of that surface, _add_surface_moments); each closest
+    point follows c on its feature (face, edge, corner: _feature_maps), P2 and the normal
+    at it also move with B; then n and x as overlap_pieces forms them. ok = 0 where that
+    form has no derivative here (the piece normal fallback): use finite differences."""
+    d[:] = 0.0
+    dV = np.zeros(6)
+    dM = np.zeros((3, 6))
+    T = np.zeros((3, 3))
+    for j in range(3):
+        for l in range(3):
+            T[j, l] = mom[3 * j + l]
+    Q = np.zeros((3, 3, 3))
+    for k in range(3):
+        o = 9 + 6 * k
+        Q[0, 0, k] = mom[o]
+        Q[1, 1, k] = mom[o + 1]
+        Q[2, 2, k] = mom[o + 2]
+        Q[0, 1, k] = Q[1, 0, k] = mom[o + 3]
+        Q[0, 2, k] = Q[2, 0, k] = mom[o + 4]
+        Q[1, 2, k] = Q[2, 1, k] = mom[o + 5]
+    X = np.zeros((3, 3))            # int (y - t)_j n_k dA
+    for j in range(3):
+        for k in range(3):
+            X[j, k] = T[j, k] - t[j] * sv[k]
+    for l in range(3):
+        dV[l] = sv[l]
+    dV[3] = X[1, 2] - X[2, 1]
+    dV[4] = X[2, 0] - X[0, 2]
+    dV[5] = X[0, 1] - X[1, 0]
+    for i in range(3):
+        for l in range(3):
+            dM[i, l] = T[i, l]
+        Y = np.zeros((3, 3))        # int y_i (y - t)_j n_k dA
+        for j in range(3):
+            for k in range(3):
+                Y[j, k] = Q[i, j, k] - t[j] * T[i, k]
+        dM[i, 3] = Y[1, 2] - Y[2, 1]
+        dM[i, 4] = Y[2, 0] - Y[0, 2]
+        dM[i, 5] = Y[0, 1] - Y[1, 0]
+    dc = np.zeros((3, 6))
+    for i in range(3):
+        for l in range(6):
+            dc[i, l] = (dM[i, l] - c[i] * dV[l]) / vol
+    # P1 on A (fixed)
+    Pm, Wm = _feature_maps(w1, vA, fA, tri1)
+    dP1 = Pm @ dc
+    VN = np.zeros((3, 3))
+    for a in range(3):
+        for i in range(3):
+            VN[i, a] = vnA[fA[tri1, a], i]
+    dm1 = VN @ (Wm @ dc)
+    # P2 on B: follows c relative to B, then moves with B
+    dcr = dc.copy()
+    for i in range(3):
+        dcr[i, i] -= 1.0
+    _skew_into(dcr, 3, c - t, 1.0)          # - d(theta x (c - t)) = + [c - t]x theta
+    Pm, Wm = _feature_maps(w2, vb, fB, tri2)
+    dP2 = Pm @ dcr
+    for i in range(3):
+        dP2[i, i] += 1.0
+    _skew_into(dP2, 3, p2 - t, -1.0)
+    for a in range(3):
+        vn = vnB[fB[tri2, a]]
+        for i in range(3):
+            VN[i, a] = R[i, 0] * vn[0] + R[i, 1] * vn[1] + R[i, 2] * vn[2]
+    dm2 = VN @ (Wm @ dcr)
+    _skew_into(dm2, 3, m2, -1.0)            # theta x m2
+    dvec = p2 - p1
+    ddv = dP2 - dP1
+    if normal_mode == NORMAL_SMOOTH:
+        sm = m2 - m1
+        sn = math.sqrt(sm @ sm)
+        if sn <= 1e-12:
+            return
+        nc = sm / sn
+        dsm = (dm2 - dm1) / sn
+    else:
+        x = math.sqrt(dvec @ dvec)
+        if x <= 1e-12:
+            return
+        nc = dvec / x
+        dsm = ddv / x
+    dn = dsm - np.outer(nc, nc @ dsm)
+    if dvec @ nc > 0.0:
+        dx = nc @ ddv + dvec @ dn
+    else:
+        dx = np.zeros(6)                    # x clamped at 0
+    d[0] = 1.0
+    d[1:7] = dx
+    for i in range(3):
+        d[7 + 6 * i:13 + 6 * i] = dP1[i]
+        d[25 + 6 * i:31 + 6 * i] = dP2[i]
+        d[43 + 6 * i:49 + 6 * i] = dn[i]
+
+
 @njit(cache=True)
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
+    """`overlap_with_derivatives` without the derivatives (the arguments are documented there)."""
+    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta,
+                                    np.zeros((0, DERIV_COLS)))
+
+
+@njit(cache=True)
+def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta, dout):
     """Overlap pieces of meshes A and B (tuples in `geometry.MESH_FIELDS` order).
 
     R (3,3), t (3,): pose of B's frame in A's frame. out (MAX_PIECES, PIECE_COLS) is
@@ -1289,6 +1506,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     result, less work). diag (8,) int64 receives counts: node pairs visited, leaf pairs,
     crossing triangle pairs, edge crossings, inside vertices of A and of B, local
     triangles, triangle pairs box-tested.
+    dout (MAX_PIECES, DERIV_COLS), or no rows: receives each piece's pose derivative
+    (_piece_derivative), row for row with out.
     Returns (number of pieces, status).
     """
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, trA, wA) = A
@@ -1521,17 +1740,23 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         seg[k + 1] += seg[k]
     # --- 4. per piece: volume, centroid, normal; exact (grid_n <= 0) or column integration
     exact = grid_n <= 0
+    deriv = dout.shape[0] > 0
+    momB = np.zeros((npiece if deriv else 0, 27))
     if exact:
         accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
                                     crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB,
                                     idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
-                                    wA[S_FLAG], wB[S_FLAG])
+                                    wA[S_FLAG], wB[S_FLAG], momB)
         grid_n = FALLBACK_GRID
     hit_cnt = np.zeros(0, np.int64)       # column buffers, allocated when first needed
     hit_z = np.empty((0, MAX_HITS))
     hit_s = np.empty((0, MAX_HITS), np.int8)
     hit_m = np.empty((0, MAX_HITS), np.int8)
     out[:, :] = 0.0
+    if deriv:
+        dout[:, :] = 0.0
+    ftri = np.full(2, -1, np.int64)      # the closest points' triangles and weights (derivatives)
+    fw = np.zeros((2, 3))
     for pc in range(npiece):
         columns = not exact
         if exact:
@@ -1715,6 +1940,7 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         m1 = np.zeros(3)   # interpolated outward vertex normal at p1 (A) and p2 (B)
         m2 = np.zeros(3)
         cx, cy, cz = c[0], c[1], c[2]
+        ftri[:] = -1
         for side in range(2):
             V = vA if side == 0 else vb
             F = fA if side == 0 else fB
@@ -1753,6 +1979,8 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
                 d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
                 if d < best:
                     best = d
+                    ftri[side] = tri
+                    fw[side, 0], fw[side, 1], fw[side, 2] = wa, wb, wc
                     if side == 0:
                         p1[0], p1[1], p1[2] = qx, qy, qz
                         for k in range(3):
@@ -1782,15 +2010,22 @@ def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
         out[pc, 10:13] = nc
         out[pc, 13] = x
         out[pc, 14] = area
+        if deriv and not columns and ftri[0] >= 0 and ftri[1] >= 0:
+            _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, normal_mode,
+                              ftri[0], fw[0], vA, fA, vnA, ftri[1], fw[1], vb, fB, vnB, R)
     # compact: drop empty pieces
     k = 0
     for pc in range(npiece):
         if out[pc, 0] > 0.0:
             if k != pc:
                 out[k, :] = out[pc, :]
+                if deriv:
+                    dout[k, :] = dout[pc, :]
             k += 1
     for pc in range(k, npiece):
         out[pc, :] = 0.0
+        if deriv:
+            dout[pc, :] = 0.0
     _rest(stateA, seedA, nsa, insA)
     _rest(stateB, seedB, nsb, insB)
     return k, status
