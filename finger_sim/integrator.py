@@ -19,10 +19,10 @@ once per stiffness_every steps and after each failed step (jacobian.contact_stif
 the geometric stiffness of contact normals that turn as conforming surfaces slide, F / gap
 sideways, which the analytic term lacks and without which Newton overshoots sideways once dt
 is large); with contact_stiffness: analytic that stiffness is the exact derivative of each
-pair's faceted loads (law.pair_stiffness, one overlap per pair instead of 6). A step whose Newton has not converged in max_newton iterations (or, with
-no_descent: fail, whose backtracking finds no descent) is retried at dt / retry_shrink
-(default 4); one that
-took at most grow_newton iterations (default 6) lets dt grow by 1.5 up to dt_max (simulate.py).
+pair's faceted loads (law.pair_stiffness, one overlap per pair instead of 6). A step whose
+Newton has not converged in max_newton iterations (or, with no_descent: fail, whose
+backtracking finds no descent) is retried at dt / retry_shrink (default 4); one that took
+at most grow_newton iterations (default 6) lets dt grow by 1.5 up to dt_max (simulate.py).
 A converged step keeps its current iterate: the update left is below the tolerance, so
 applying it would cost one more force evaluation for nothing the tolerance can see. The
 integrator scales nothing; the finger builder scales its masses (mass_scale,

@@ -23,9 +23,16 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # evaluation-equivalents, the mean of four initial dt), and dt grows only after a step that
 # took <= 3; cache_margin 0.05 mm: each pair re-descends its trees once it moved 0.05 mm
 # (contact time of a flexion 15.3 s; 0.01: 21.9 s, 0.03: 17.4 s, 0.1: 16.6 s; same results).
-# jacobian hybrid, stiffness_every 10: the contact stiffness by finite differences (with the
-# sideways stiffness of turning normals, which the analytic term lacks) refreshed every 10
-# steps and after a failed one (5 or 20 cost more). residual_tol 2 (N, N mm): a step is done
+# jacobian hybrid, contact_stiffness analytic, stiffness_every 1, dt_max 0.01 s: each step's
+# Jacobian has the contacts' full stiffness (with the sideways stiffness of turning normals,
+# which the elements' analytic term lacks) as the exact derivative of each pair's faceted
+# loads, from one overlap per pair (law.pair_stiffness), refreshed at every step. Measured over
+# benchmarks/flexion.py --spread (six initial dt), mean force evaluations (range): finite
+# differences (6 overlaps per pair) every 10 steps and after a failed one, dt_max 5e-3, as
+# before: 4,365 (4,011-4,917), 265 refreshes; analytic every 10: 5,862 (one run off the path),
+# every 3: 3,348, every 1: 2,700 (2,577-2,754), every Newton iteration: 2,817; every 1 with
+# dt_max 0.01: 2,345 (2,147-2,720), 0.02: 2,497. Curves within 0.10 / 0.17 deg (PIP / DIP) and
+# 0.20 N (FDP) of the old settings' over 0.5-11.5 mm of pull. residual_tol 2 (N, N mm): a step is done
 # once its momentum balance is that close -- the size of the force's jump when one overlap
 # piece splits in two, as the palmar plates do on their heads (1.3 N, 3 N mm measured).
 # (residual_tol_moment, N mm, the torques' part when it should differ: 5 needs ~15 % fewer
@@ -53,9 +60,9 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # Looser is not free: residual_tol 4, or stopping Newton at the first non-descent within
 # stall_tol, sent some runs down the other branch too. (That branch is the DIP plate catching,
 # and a change to the force's last bits alone reaches it now and then: README.)
-integrator: {dt: 1.0e-4, dt_max: 5.0e-3, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
-             max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 10,
-             residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2, stall_tol: 4.0,
+integrator: {dt: 1.0e-4, dt_max: 1.0e-2, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
+             max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 1,
+             contact_stiffness: analytic, residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2, stall_tol: 4.0,
              trust_rotation: radius}
 limits: {max_penetration: 1.0}
 # plate hinges: penalty stiffness N/mm and N mm/rad; a plate carries < 20 N, so 3e4 N/mm holds
