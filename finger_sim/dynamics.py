@@ -48,6 +48,7 @@ class Evaluation:
         self.pair_npieces = np.zeros(npr, np.int64)
         self.pair_status = np.zeros(npr, np.int64)
         self.pair_pieces = np.zeros((npr, MAX_PIECES, PIECE_COLS + 2))  # world pieces + F + x_dot
+        self.pair_jac = np.zeros((npr, 12, 6))    # d(static loads)/d(body 2 twist), when asked
         self.drive_value = np.zeros(nj)           # target mm or force N per joint
         self.pf_mag = np.zeros(len(model.pf_body))  # N per point force
         self.time_t = np.full(1, np.nan)          # s, the t drive_value and pf_mag were read at (the
@@ -80,9 +81,10 @@ def time_functions(model, t, ev):
         ev.pf_mag[i] = np.interp(t, tab[:, 0], tab[:, 1])
 
 
-def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
+def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None, jac=False):
     """All loads at time t for the state (x, q, v, w) -> ev (f, tau and reports). caches: one
-    descent cache per contact pair (contact_caches), or None."""
+    descent cache per contact pair (contact_caches), or None. jac: also each pair's static
+    stiffness into ev.pair_jac (law.pair_stiffness)."""
     m = model
     rotations(q, ev.rot)
     ev.f[:] = 0.0
@@ -109,7 +111,7 @@ def evaluate(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
         mesh_packs = [mm.packed for mm in m.meshes]
     for p in range(len(m.pair_names)):
         res = pair_loads(m, p, mesh_packs, x, ev.rot, v, w, ev.f, ev.tau, ev.pair_pieces[p],
-                         caches[p] if caches is not None else None)
+                         caches[p] if caches is not None else None, ev.pair_jac[p] if jac else None)
         (ev.pair_npieces[p], ev.pair_status[p], ev.pair_force[p], ev.pair_depth[p],
          ev.pair_volume[p], ev.pair_energy[p]) = res
     return ev

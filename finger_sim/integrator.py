@@ -131,9 +131,9 @@ class Integrator:
             u[6 * k + 3:6 * k + 6] = w[b]
         return u
 
-    def evaluate(self, t, x, q, v, w, ev=None):
+    def evaluate(self, t, x, q, v, w, ev=None, jac=False):
         self.n_eval += 1
-        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_packs, self.caches)
+        return evaluate(self.m, t, x, q, v, w, ev or self.ev, self.mesh_packs, self.caches, jac)
 
     def _trial(self, state, dt, u_new):
         """Positions and velocities at the end of the step for new velocities u_new."""
@@ -142,11 +142,12 @@ class Integrator:
         trial_state(self.free_arr, self.theta, dt, u_new, x, q, v, w, x1, q1, v1, w1)
         return x1, q1, v1, w1
 
-    def residual(self, t, state, dt, u_new, F_old, ev):
-        """r(u_new) / dt in N and N mm (momentum balance of the step)."""
+    def residual(self, t, state, dt, u_new, F_old, ev, jac=False):
+        """r(u_new) / dt in N and N mm (momentum balance of the step); jac: with the pairs'
+        static stiffness in ev.pair_jac."""
         x, q, v, w = state
         x1, q1, v1, w1 = self._trial(state, dt, u_new)
-        self.evaluate(t + dt, x1, q1, v1, w1, ev)
+        self.evaluate(t + dt, x1, q1, v1, w1, ev, jac)
         r = np.empty(self.ndof)
         momentum_residual(self.free_arr, self.m.body_mass, self.m.body_inertia, self.theta, dt,
                           q, v, w, q1, v1, w1, F_old[0], F_old[1], ev.f, ev.tau, r)
@@ -167,20 +168,24 @@ class Integrator:
         self.n_jac += 1
         return J
 
-    def _contact_correction(self, state, dt):
+    def _refresh_due(self):
+        return self._Kc is None or self._Kc_age >= self.stiffness_every
+
+    def _contact_correction(self, state, dt, jacs=None):
         """theta^2 dt (K_fd - K_normal): the contact stiffness by finite differences of each
         pair (with the geometric stiffness of turning normals, which the analytic normal-only
         term lacks) in place of the analytic one; kept for the Newton iterations of a step,
         and for the next stiffness_every - 1 steps unless one fails (it changes with the
-        pose far more slowly than the force, and costs ~6 pair evaluations per body)."""
-        if self._Kc is None or self._Kc_age >= self.stiffness_every:
+        pose far more slowly than the force, and costs ~6 pair evaluations per body, or none
+        with contact_stiffness: analytic when the evaluation at state brought them: jacs)."""
+        if self._refresh_due():
             x, q = state[0], state[1]
             a = self.assembler
             K_normal = (a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=True)
                         - a.assemble(state, self.ev, 1.0, 1.0, static=True, contacts=False))
             K_fd = contact_stiffness(self.m, self.mesh_packs, a.col, self.ndof, x, q, self.ev.pair_depth,
                                      caches=self.caches, pieces=self.ev.pair_pieces,
-                                     npieces=self.ev.pair_npieces, analytic=self.analytic_contact)
+                                     npieces=self.ev.pair_npieces, analytic=self.analytic_contact, jacs=jacs)
             self.n_contact_fd += 1
             self._Kc, self._Kc_age = K_fd - K_normal, 0
         self._Kc_age += 1
@@ -219,9 +224,12 @@ class Integrator:
             return (x, q, v, w), 0
         u_scale = np.abs(u) + 1.0
         fresh = False
-        r, new = self.residual(t, state, dt, u, F_old, self.ev)
+        # the first iterate's evaluation brings the pairs' stiffness when a refresh is due
+        with_jac = self.jacobian_kind == "hybrid" and self.analytic_contact and self._refresh_due()
+        r, new = self.residual(t, state, dt, u, F_old, self.ev, jac=with_jac)
         if self.jacobian_kind in ("analytic", "hybrid"):
-            self._Jc = self._contact_correction(new, dt) if self.jacobian_kind == "hybrid" else 0.0
+            self._Jc = (self._contact_correction(new, dt, self.ev.pair_jac if with_jac else None)
+                        if self.jacobian_kind == "hybrid" else 0.0)
             self.J = self.assembler.assemble(new, self.ev, dt, self.theta) + self._Jc
             self.n_jac += 1
             fresh = True

@@ -69,7 +69,7 @@ def _add_pair_block(K, jac, f, tau, col, i1, i2, x):
 
 
 def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, caches=None, full=False,
-                      pieces=None, npieces=None, analytic=False):
+                      pieces=None, npieces=None, analytic=False, jacs=None):
     """K = -dW/dd (N/mm, N/rad, N mm/mm, N mm/rad) of the contact loads at rest, by one-sided
     finite differences of each pair alone (6 per free body of the pair), d = (COM
     translation mm, world rotation vector rad) per free body. Unlike the normal-only analytic
@@ -84,7 +84,9 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
     them (law.static_pair_loads, the same numbers) instead of one more overlap per pair.
     analytic=True: each pair's stiffness is the exact derivative of its faceted loads instead
     (law.pair_stiffness: one overlap per pair, not 6; it agrees with these differences to
-    ~1e-3 as the step goes to 0), with the differences only for a pair it cannot take."""
+    ~1e-3 as the step goes to 0), with the differences only for a pair it cannot take.
+    jacs (npair, 12, 6), with pieces: those derivatives as an evaluation at exactly (x, q)
+    reported them (Evaluation.pair_jac); then no overlap is computed again."""
     from .dynamics import pair_loads
     m = model
     K = np.zeros((ndof, ndof))
@@ -115,7 +117,11 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
         if analytic and (col[i1] >= 0 or col[i2] >= 0):
             f[:] = 0.0
             tau[:] = 0.0
-            pair_loads(m, p, mesh_packs, x, rot, zero, zero, f, tau, scratch, cache, jac)
+            if jacs is not None and pieces is not None:
+                jac[:] = jacs[p]
+                static_pair_loads(pieces[p], int(npieces[p]), i1, i2, m.pair_k[p], m.pair_e[p], x, f, tau)
+            else:
+                pair_loads(m, p, mesh_packs, x, rot, zero, zero, f, tau, scratch, cache, jac)
             if np.isfinite(jac[0, 0]):
                 if np.any(jac):
                     _add_pair_block(K, jac, f, tau, col, i1, i2, x)
