@@ -140,8 +140,8 @@ def test_nan_state_names_the_body(monkeypatch):
 def test_nan_force_stops_the_run_naming_the_body(monkeypatch):
     orig = integrator_mod.evaluate
 
-    def nan_force(model, t, x, q, v, w, ev, mesh_packs=None, caches=None):
-        orig(model, t, x, q, v, w, ev, mesh_packs, caches)
+    def nan_force(model, t, x, q, v, w, ev, mesh_packs=None, caches=None, jac=False):
+        orig(model, t, x, q, v, w, ev, mesh_packs, caches, jac)
         if t > 1e-3:
             ev.f[1, 0] = np.nan
         return ev
