@@ -28,7 +28,8 @@ def main(t_end=1.0):
     print(f"status: {status}")
     print(f"simulated {sim.t:.4g} s in {wall:.2f} s wall, {sim.steps} steps ({sim.rejected} rejected), "
           f"{sim.integ.n_eval} force evaluations, {sim.integ.n_jac} Jacobians, "
-          f"{sim.integ.n_contact_fd} finite-difference contact stiffnesses (jacobian: {m.integrator['jacobian']})")
+          f"{sim.integ.n_contact_fd} contact-stiffness refreshes (jacobian: {m.integrator['jacobian']}, "
+          f"contact_stiffness: {m.integrator['contact_stiffness']})")
     print(f"depth {sim.ev.pair_depth[0]:.5f} mm vs K x = 10 N -> {x_ref:.5f} mm "
           f"(error {sim.ev.pair_depth[0] - x_ref:+.5f} mm); contact force {sim.ev.pair_force[0]:.3f} N; "
           f"lateral offset {np.hypot(sim.x[b, 0], sim.x[b, 1]):.4f} mm")

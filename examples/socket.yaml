@@ -4,11 +4,13 @@ name: socket
 # position_tol: Newton stops once its update moves the ball < 2e-5 mm (0.02 N at K = 1000 N/mm):
 # the faceted contact force is only piecewise smooth below that scale. residual_tol: or once the
 # momentum residual is below 0.02 N / N mm, the facets' own force noise on this ball (1e-2 N).
-# jacobian: hybrid adds the contact's geometric stiffness (F / gap = 32 N/mm sideways here) by
-# finite differences; without it Newton overshoots sideways above dt ~ 3e-4 s. Together: 1 s
-# simulated in 430-510 steps and 6.6-7.5k force evaluations (40-55 s) over initial dt 0.99-1.02e-3
-# s, against 2,812 steps and 46k evaluations in one run with the analytic Jacobian
-# (benchmarks/settle.py). The count is chaotic in the initial dt: the ball settles onto facet
+# jacobian: hybrid adds the contact's geometric stiffness (F / gap = 32 N/mm sideways here), by
+# default as the exact derivative of the faceted loads (contact_stiffness: analytic); without it
+# Newton overshoots sideways above dt ~ 3e-4 s. Together: 1 s simulated in 430-510 steps and
+# 6.6-7.5k force evaluations (40-55 s) over initial dt 0.99-1.02e-3 s, against 2,812 steps and
+# 46k evaluations in one run with the analytic Jacobian (benchmarks/settle.py; those figures are
+# from finite differences of the stiffness and an older kernel: now 418 steps, 6,236
+# evaluations, 9.5 s, and with contact_stiffness: fd 425 steps, 6,070 evaluations, 10.4 s). The count is chaotic in the initial dt: the ball settles onto facet
 # kinks, and an earlier code's 154 steps / 1,029 evaluations at dt 1e-3 was a lucky draw (6.2-7.3k
 # at the neighbouring dt).
 integrator: {dt: 1.0e-3, dt_max: 1.0e-2, theta: 1.0, t_end: 0.02, output_dt: 0.001, position_tol: 2.0e-5,

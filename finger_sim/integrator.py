@@ -115,12 +115,12 @@ class Integrator:
         self.n_eval = 0
         self.n_jac = 0
         self.n_newton = 0
-        self.n_contact_fd = 0   # finite-difference contact stiffnesses (jacobian: hybrid)
+        self.n_contact_fd = 0   # contact-stiffness refreshes (jacobian: hybrid)
         self._Jc = 0.0
         self._Kc = None         # K_fd - K_normal of the last contact-stiffness refresh
         self._Kc_age = 0        # steps since that refresh
         self.stiffness_every = int(cfg.get("stiffness_every", 1))
-        self.analytic_contact = cfg.get("contact_stiffness", "fd") == "analytic"
+        self.analytic_contact = cfg.get("contact_stiffness", "analytic") == "analytic"
         self.no_descent = cfg.get("no_descent", "continue")
 
     # --- state <-> vector

@@ -479,16 +479,17 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
                                 integer=True, max_value=1000),
         # a failed step is retried at dt / retry_shrink
         "retry_shrink": c.number(integ, "retry_shrink", "integrator", default=4.0, min_value=1.01),
-        # jacobian: hybrid refreshes its finite-difference contact stiffness every this many
+        # jacobian: hybrid refreshes its contact stiffness every this many
         # steps, and after a failed step
         "stiffness_every": c.number(integ, "stiffness_every", "integrator", default=1, positive=True,
                                     integer=True, max_value=100000),
         # when Newton's backtracking finds no descent: continue from the last update tried,
         # or fail the step at once (a force jump: the finger)
         "no_descent": c.choice(integ, "no_descent", "integrator", ("continue", "fail"), default="continue"),
-        # jacobian: hybrid's contact stiffness: finite differences of each pair (fd), or the
-        # exact derivative of its faceted loads (analytic: one overlap per pair, not 6)
-        "contact_stiffness": c.choice(integ, "contact_stiffness", "integrator", ("fd", "analytic"), default="fd"),
+        # jacobian: hybrid's contact stiffness: the exact derivative of each pair's faceted
+        # loads (analytic: one overlap per pair), or its finite differences (fd: 6 per body)
+        "contact_stiffness": c.choice(integ, "contact_stiffness", "integrator", ("analytic", "fd"),
+                                      default="analytic"),
     }
     ig = out["integrator"]
     th = ig["theta"]
