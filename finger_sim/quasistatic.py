@@ -125,7 +125,8 @@ class QuasiStaticSimulation(Simulation):
 
     def _contact_stiffness(self, x, q):
         return contact_stiffness(self.m, self.integ.mesh_packs, self.integ.assembler.col, self.ndof,
-                                 x, q, self.ev.pair_depth, caches=self.integ.caches)
+                                 x, q, self.ev.pair_depth, caches=self.integ.caches,
+                                 analytic=self.integ.analytic_contact)
 
     def _metric(self, q):
         """Levenberg-Marquardt / stabilisation metric: per body diag(1, 1, 1, r^2, r^2, r^2)
