@@ -519,3 +519,34 @@ def test_edge_keys_sort_as_the_index_products_and_decode_with_shifts():
         ends = np.array([_edge_ends(int(k), bits) for k in new])
         np.testing.assert_array_equal(ends[:, 0], lo)
         np.testing.assert_array_equal(ends[:, 1], hi)
+
+
+@pytest.mark.parametrize("q", [[0.3, 0.2, 0.7],       # above the face
+                               [0.5, -0.4, 0.3],      # beyond edge v0-v1
+                               [1.2, 0.9, -0.2],      # beyond edge v1-v2
+                               [-0.5, -0.3, 0.4],     # beyond corner v0
+                               [2.0, -0.2, 0.1]])     # beyond corner v1
+def test_closest_point_feature_maps_are_the_derivatives_of_the_closest_point(q):
+    """_feature_maps gives how the closest point P = sum w v on a triangle, and its weights w,
+    move with the query point: checked against central differences of _closest_bary on the
+    face, on an edge and at a corner (where P does not move)."""
+    from finger_sim.contact.volume import _closest_bary, _feature_maps
+    V = np.array([[0.0, 0.0, 0.0], [1.0, 0.1, 0.05], [0.2, 0.9, -0.1]])
+    F = np.array([[0, 1, 2]], np.int64)
+
+    def closest(p):
+        w = np.array(_closest_bary(*p, *V[0], *V[1], *V[2]))
+        return w @ V, w
+
+    q = np.array(q, float)
+    P0, w0 = closest(q)
+    Pm, Wm = _feature_maps(w0, V, F, 0)
+    h = 1e-6
+    for a in range(3):
+        e = np.zeros(3)
+        e[a] = h
+        (Pp, wp), (Pn, wn) = closest(q + e), closest(q - e)
+        np.testing.assert_allclose(Pm[:, a], (Pp - Pn) / (2 * h), atol=1e-7)
+        np.testing.assert_allclose(Wm[:, a], (wp - wn) / (2 * h), atol=1e-7)
+    nz = int(np.count_nonzero(w0))
+    assert (np.abs(Pm).max() == 0.0) == (nz == 1)       # at a corner P stays

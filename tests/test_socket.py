@@ -184,3 +184,24 @@ def test_analytic_contact_stiffness_of_a_ball_on_a_plane():
     assert K[block + 2, ball + 2] == pytest.approx(-k, rel=0.01)
     assert abs(K[ball, ball]) < 0.01 * k and abs(K[ball + 1, ball + 1]) < 0.01 * k
     assert abs(K[ball + 2, ball]) < 0.01 * k and abs(K[ball, ball + 2]) < 0.01 * k
+
+
+def test_analytic_contact_stiffness_from_the_evaluation_is_the_recomputed_one():
+    """The step's first evaluation brings the pairs' analytic stiffness (evaluate(jac=True),
+    Evaluation.pair_jac) even with the bodies moving; handed to contact_stiffness with the
+    pieces it reported, it must give the stiffness of a new overlap computation at rest to
+    the last bit (the derivative is of the static loads: damping plays no part)."""
+    from finger_sim.jacobian import JacobianAssembler, contact_stiffness
+    m = _free_socket_model()
+    sim = Simulation(m)
+    b = m.body_index("ball")
+    sim.v[b] = [3.0, -1.0, -20.0]
+    sim.w[b] = [0.5, 0.2, -0.1]
+    ev = sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w, jac=True)
+    assert np.abs(ev.pair_jac[0]).max() > 100.0
+    a = JacobianAssembler(m, m.free_bodies)
+    args = (m, sim.integ.mesh_packs, a.col, a.ndof, sim.x, sim.q, ev.pair_depth)
+    K_new = contact_stiffness(*args, analytic=True)
+    K_ev = contact_stiffness(*args, analytic=True, pieces=ev.pair_pieces, npieces=ev.pair_npieces,
+                             jacs=ev.pair_jac)
+    assert np.array_equal(K_ev, K_new)
