@@ -136,7 +136,8 @@ def held_lengths(ctx: Context, params: dict, names, pip: float, dip: float, out:
     # centrals (l_max - l_rest 10 um) then hover at 1.2-2.6e-3 instead of converging (4.7e-4)
     # contact stiffness by finite differences every 10 steps, dt_max 5e-3 (the flexion's
     # analytic one every step, dt_max 1e-2, needs 1.6x the evaluations per iteration here:
-    # 114.6k in 6 iterations against 63.3k in 5, measured; fd every 10 with dt_max 1e-2: 9)
+    # 114.6k in 6 iterations against 63.3k in 5, measured; analytic every 10 steps: 161k in 8;
+    # fd every 10 with dt_max 1e-2: 9 iterations)
     p["integrator"] = {**(p.get("integrator") or {}), "residual_tol": float(residual_tol), "drag": HELD_DRAG,
                        "dt_min": 1e-5, "retry_shrink": HELD_RETRY_SHRINK, "stall_tol": 0.0,
                        "contact_stiffness": "fd", "stiffness_every": 10, "dt_max": 5e-3}
