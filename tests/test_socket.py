@@ -67,12 +67,15 @@ def test_contact_stiffness_has_the_geometric_stiffness_of_a_ball_in_its_socket()
     assert K[c + 2, c + 2] == pytest.approx(m.pair_k[0], rel=0.05)
 
 
-def _free_socket_model():
-    """The socket scene with the socket free and tilted, the ball pressed in off-centre."""
+def _free_socket_model(normal=None):
+    """The socket scene with the socket free and tilted, the ball pressed in off-centre
+    (normal: the contact's normal mode instead of the scene's)."""
     import yaml
     from finger_sim.compile import compile_scene
     from finger_sim.spec import validate_scene
     scene = yaml.safe_load(SCENE.read_text())
+    if normal is not None:
+        scene["contacts"][0]["normal"] = normal
     scene["bodies"]["socket"] = {"mesh": scene["bodies"]["socket"]["mesh"], "density": 1.9,
                                  "orientation": [4.0, -3.0, 10.0]}
     scene["bodies"]["ball"]["position"] = [0.4, -0.2, -0.25]
@@ -137,14 +140,16 @@ def test_loads_held_after_each_step_are_those_of_the_state_it_returns():
         assert ev.pair_depth[0] == depth
 
 
-def test_analytic_contact_stiffness_is_the_limit_of_the_differences():
+@pytest.mark.parametrize("normal", ["smooth", "p1p2"])
+def test_analytic_contact_stiffness_is_the_limit_of_the_differences(normal):
     """The exact derivative of the faceted contact loads (law.pair_stiffness: the centroid
     moved by Reynolds transport of B's surface inside A, the closest points on their faces,
-    the interpolated normals with them) against one-sided differences of the loads: both free
-    bodies' columns of a tilted free socket pressed off-centre by a ball. The differences'
-    error shrinks with their step (first order) towards the analytic matrix."""
+    the normal with them: interpolated vertex normals, or P1 -> P2) against one-sided
+    differences of the loads: both free bodies' columns of a tilted free socket pressed
+    off-centre by a ball. The differences' error shrinks with their step (first order)
+    towards the analytic matrix."""
     from finger_sim.jacobian import JacobianAssembler, contact_stiffness
-    m = _free_socket_model()
+    m = _free_socket_model(normal)
     sim = Simulation(m)
     sim.integ.evaluate(0.0, sim.x, sim.q, sim.v, sim.w)
     a = JacobianAssembler(m, m.free_bodies)
