@@ -122,7 +122,7 @@ def contact_stiffness(model, mesh_packs, col, ndof, x, q, depth, step=FD_STEP, c
                 static_pair_loads(pieces[p], int(npieces[p]), i1, i2, m.pair_k[p], m.pair_e[p], x, f, tau)
             else:
                 pair_loads(m, p, mesh_packs, x, rot, zero, zero, f, tau, scratch, cache, jac)
-            if np.isfinite(jac[0, 0]):
+            if np.all(np.isfinite(jac)):      # NaN: a piece without derivative, or a degenerate facet
                 if np.any(jac):
                     _add_pair_block(K, jac, f, tau, col, i1, i2, x)
                 continue
