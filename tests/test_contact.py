@@ -540,7 +540,8 @@ def test_closest_point_feature_maps_are_the_derivatives_of_the_closest_point(q):
 
     q = np.array(q, float)
     P0, w0 = closest(q)
-    Pm, Wm = _feature_maps(w0, V, F, 0)
+    Pm, Wm, ok = _feature_maps(w0, V, F, 0)
+    assert ok
     h = 1e-6
     for a in range(3):
         e = np.zeros(3)
@@ -550,3 +551,15 @@ def test_closest_point_feature_maps_are_the_derivatives_of_the_closest_point(q):
         np.testing.assert_allclose(Wm[:, a], (wp - wn) / (2 * h), atol=1e-7)
     nz = int(np.count_nonzero(w0))
     assert (np.abs(Pm).max() == 0.0) == (nz == 1)       # at a corner P stays
+
+
+def test_closest_point_feature_maps_refuse_a_degenerate_triangle():
+    """A zero-area facet (three collinear corners, as a scan may hold) has no tangent plane:
+    _feature_maps says so (ok False: the stiffness falls back to differences) instead of
+    dividing by zero."""
+    from finger_sim.contact.volume import _feature_maps
+    V = np.array([[0.0, 0.0, 0.0], [0.5, 0.25, 0.1], [1.0, 0.5, 0.2]])
+    F = np.array([[0, 1, 2]], np.int64)
+    assert not _feature_maps(np.array([0.3, 0.4, 0.3]), V, F, 0)[2]
+    V[1] = V[0]                                         # a zero-length edge
+    assert not _feature_maps(np.array([0.6, 0.4, 0.0]), V, F, 0)[2]

@@ -11,7 +11,11 @@ from finger_sim.simulate import Simulation
 SCENE = Path(__file__).resolve().parents[1] / "examples" / "socket.yaml"
 
 
-@pytest.mark.parametrize("jacobian, t_end, window", [("analytic", 0.01, 0.002), ("hybrid", 0.2, 0.02)])
+# hybrid to 0.3 s: on some step paths the ball still swings by ~2 um until about 0.2 s (analytic
+# contact stiffness, initial dt 1e-3 s: up to 2.7 um in the window ending at 0.2 s); over
+# 0.28-0.3 s, five initial dt 0.9-1.1e-3 s give samples within 0.03-0.49 um of K x = 10 N and
+# window means of -0.02 to +0.14 um (+0.004 um at the scene's 1e-3 s, which this test runs)
+@pytest.mark.parametrize("jacobian, t_end, window", [("analytic", 0.01, 0.002), ("hybrid", 0.3, 0.02)])
 def test_ball_settles_in_concave_socket(jacobian, t_end, window):
     m = load_model(SCENE)
     m.integrator["jacobian"] = jacobian

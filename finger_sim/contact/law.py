@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, pose derivatives, 38)
+# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, pose derivatives, 39)
 from .geometry import unpack_mesh
 from .volume import DERIV_COLS, MAX_PIECES, PIECE_COLS, overlap_with_derivatives
 
@@ -136,12 +136,12 @@ def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
     RT = np.ascontiguousarray(R1.T)
     for k in range(npc):
         d = draw[k]
+        xd = raw[k, 13]
+        if xd <= 0.0:
+            continue                        # no force, whatever its derivative
         if d[0] != 1.0:
             jac[0, 0] = np.nan
             return
-        xd = raw[k, 13]
-        if xd <= 0.0:
-            continue
         # world: vectors R1 v, derivatives against a world twist R1 D R1^T per 3 x 3 block
         n = R1 @ raw[k, 10:13]
         p1 = x1 + R1 @ raw[k, 4:7]

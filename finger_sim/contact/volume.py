@@ -1093,7 +1093,7 @@ def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
     acc[pc, 6] += 0.5 * (ex * fy - ey * fx)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _add_surface_moments(mom, pc, ax, ay, az, px, py, pz, qx, qy, qz):
     """Surface moments of triangle (a, p, q) with area vector s (its share of B's surface
     inside A, for the pose derivative of the overlap): mom[pc, 3 j + l] += int y_j n_l dA,
@@ -1350,7 +1350,8 @@ def _feature_maps(w, V, F, tri):
     """Closest point P = sum w_a v_a on triangle tri, found for a query point q: how P and
     the weights w move with q (first order, the triangle fixed): dP = Pm dq, dw = Wm dq.
     On the face (all w > 0) P is q projected on the plane, on an edge (one w = 0) on the edge
-    line, at a corner (two w = 0) P stays."""
+    line, at a corner (two w = 0) P stays. Returns (Pm, Wm, ok); ok False on a degenerate
+    (zero-area, or zero-length edge) feature, which has no such derivative."""
     Pm = np.zeros((3, 3))
     Wm = np.zeros((3, 3))
     i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
@@ -1362,9 +1363,11 @@ def _feature_maps(w, V, F, tri):
         e1 = np.array([V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]])
         e2 = np.array([V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]])
         g11, g12, g22 = e1 @ e1, e1 @ e2, e2 @ e2
-        det = g11 * g22 - g12 * g12
         nu = np.cross(e1, e2)
-        nu /= math.sqrt(nu @ nu)
+        det = nu @ nu             # = g11 g22 - g12^2, without its cancellation
+        if not det > 1e-20 * g11 * g22:
+            return Pm, Wm, False
+        nu /= math.sqrt(det)
         for i in range(3):
             for j in range(3):
                 Pm[i, j] = (1.0 if i == j else 0.0) - nu[i] * nu[j]
@@ -1377,16 +1380,18 @@ def _feature_maps(w, V, F, tri):
         va, vb = F[tri, ia], F[tri, ib]
         e = np.array([V[vb, 0] - V[va, 0], V[vb, 1] - V[va, 1], V[vb, 2] - V[va, 2]])
         L2 = e @ e
+        if not L2 > 0.0:
+            return Pm, Wm, False
         for i in range(3):
             for j in range(3):
                 Pm[i, j] = e[i] * e[j] / L2
             Wm[ib, i] = e[i] / L2
             Wm[ia, i] = -e[i] / L2
-    return Pm, Wm
+    return Pm, Wm, True
 
 
 @njit(cache=True)
-def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, normal_mode, tri1, w1, vA, fA, vnA,
+def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, n_piece, normal_mode, tri1, w1, vA, fA, vnA,
                       tri2, w2, vb, fB, vnB, R):
     """d (DERIV_COLS,) <- how one piece's depth x, closest points P1, P2 and normal n move
     when body B moves by a small twist (a mm, theta rad) about its COM t, all in A's frame:
@@ -1396,7 +1401,8 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, normal_mode, tri1, 
     surface moments and area vector of that surface, _add_surface_moments); each closest
     point follows c on its feature (face, edge, corner: _feature_maps), P2 and the normal
     at it also move with B; then n and x as overlap_pieces forms them. ok = 0 where that
-    form has no derivative here (the piece normal fallback): use finite differences."""
+    form has no derivative here (the piece normal n_piece as the fallback of either mode, a
+    degenerate facet): use finite differences."""
     d[:] = 0.0
     dV = np.zeros(6)
     dM = np.zeros((3, 6))
@@ -1437,7 +1443,7 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, normal_mode, tri1, 
         for l in range(6):
             dc[i, l] = (dM[i, l] - c[i] * dV[l]) / vol
     # P1 on A (fixed)
-    Pm, Wm = _feature_maps(w1, vA, fA, tri1)
+    Pm, Wm, ok1 = _feature_maps(w1, vA, fA, tri1)
     dP1 = Pm @ dc
     VN = np.zeros((3, 3))
     for a in range(3):
@@ -1449,7 +1455,9 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, normal_mode, tri1, 
     for i in range(3):
         dcr[i, i] -= 1.0
     _skew_into(dcr, 3, c - t, 1.0)          # - d(theta x (c - t)) = + [c - t]x theta
-    Pm, Wm = _feature_maps(w2, vb, fB, tri2)
+    Pm, Wm, ok2 = _feature_maps(w2, vb, fB, tri2)
+    if not (ok1 and ok2):
+        return
     dP2 = Pm @ dcr
     for i in range(3):
         dP2[i, i] += 1.0
@@ -1471,8 +1479,8 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, normal_mode, tri1, 
         dsm = (dm2 - dm1) / sn
     else:
         x = math.sqrt(dvec @ dvec)
-        if x <= 1e-12:
-            return
+        if x <= 1e-12 or dvec @ n_piece <= 0.0:
+            return                          # overlap_pieces then uses the piece normal
         nc = dvec / x
         dsm = ddv / x
     dn = dsm - np.outer(nc, nc @ dsm)
@@ -2011,7 +2019,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         out[pc, 13] = x
         out[pc, 14] = area
         if deriv and not columns and ftri[0] >= 0 and ftri[1] >= 0:
-            _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, normal_mode,
+            _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, n, normal_mode,
                               ftri[0], fw[0], vA, fA, vnA, ftri[1], fw[1], vb, fB, vnB, R)
     # compact: drop empty pieces
     k = 0
