@@ -63,8 +63,9 @@ def quat_normalize(q):
     return q / math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
 
 
-def skew(a) -> np.ndarray:
-    """[a]x, the matrix of a x . (plain numpy): skew(a) @ b == a x b."""
+@njit(cache=True)
+def skew(a):
+    """[a]x, the matrix of a x .: skew(a) @ b == a x b."""
     return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
 

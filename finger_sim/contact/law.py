@@ -20,6 +20,7 @@ from numba import njit
 
 # numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
 # or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, pose derivatives, 39)
+from ..quat import skew
 from .geometry import unpack_mesh
 from .volume import DERIV_COLS, MAX_PIECES, PIECE_COLS, overlap_with_derivatives
 
@@ -118,11 +119,6 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
 
 
 @njit(cache=True)
-def _skew(r):
-    return np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
-
-
-@njit(cache=True)
 def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
     """jac (12, 6) <- dW/d(a, theta) of the static loads W = (f1, tau1, f2, tau2) of a pair's
     pieces (raw, body 1's frame) against a twist of body 2 about its COM x2 (world), from
@@ -169,14 +165,14 @@ def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
         dF = (K * e * xd ** (e - 1.0)) * dx
         Fv = F * n
         dFv = np.outer(n, dF) + F * dn
-        SF = _skew(Fv)
+        SF = skew(Fv)
         jac[0:3] += dFv
-        jac[3:6] += -SF @ dP1 + _skew(p1 - x1) @ dFv
+        jac[3:6] += -SF @ dP1 + skew(p1 - x1) @ dFv
         jac[6:9] -= dFv
         dq = dP2.copy()
         for i in range(3):
             dq[i, i] -= 1.0
-        jac[9:12] += SF @ dq - _skew(p2 - x2) @ dFv
+        jac[9:12] += SF @ dq - skew(p2 - x2) @ dFv
 
 
 @njit(cache=True)
