@@ -119,6 +119,17 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
 
 
 @njit(cache=True)
+def _to_world(rows, R1, RT):
+    """A (3 x 6) derivative stored row-major in rows, against a twist in body 1's frame, as
+    the derivative of the world vector against a world twist: R1 D R1^T per 3 x 3 block."""
+    D = rows.reshape(3, 6)
+    W = np.zeros((3, 6))
+    for c0 in (0, 3):
+        W[:, c0:c0 + 3] = R1 @ np.ascontiguousarray(D[:, c0:c0 + 3]) @ RT
+    return W
+
+
+@njit(cache=True)
 def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
     """jac (12, 6) <- dW/d(a, theta) of the static loads W = (f1, tau1, f2, tau2) of a pair's
     pieces (raw, body 1's frame) against a twist of body 2 about its COM x2 (world), from
@@ -145,22 +156,9 @@ def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
         dx = np.zeros(6)
         dx[0:3] = R1 @ d[1:4]
         dx[3:6] = R1 @ d[4:7]
-        dP1 = np.zeros((3, 6))
-        dP2 = np.zeros((3, 6))
-        dn = np.zeros((3, 6))
-        for blk in range(2):
-            c0 = 3 * blk
-            A1 = np.zeros((3, 3))
-            A2 = np.zeros((3, 3))
-            A3 = np.zeros((3, 3))
-            for i in range(3):
-                for j in range(3):
-                    A1[i, j] = d[7 + 6 * i + c0 + j]
-                    A2[i, j] = d[25 + 6 * i + c0 + j]
-                    A3[i, j] = d[43 + 6 * i + c0 + j]
-            dP1[:, c0:c0 + 3] = R1 @ A1 @ RT
-            dP2[:, c0:c0 + 3] = R1 @ A2 @ RT
-            dn[:, c0:c0 + 3] = R1 @ A3 @ RT
+        dP1 = _to_world(d[7:25], R1, RT)
+        dP2 = _to_world(d[25:43], R1, RT)
+        dn = _to_world(d[43:61], R1, RT)
         F = K * xd ** e
         dF = (K * e * xd ** (e - 1.0)) * dx
         Fv = F * n
