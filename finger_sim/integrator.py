@@ -117,7 +117,7 @@ class Integrator:
         self.n_newton = 0
         self.n_contact_fd = 0   # contact-stiffness refreshes (jacobian: hybrid)
         self._Jc = 0.0
-        self._Kc = None         # K_fd - K_normal of the last contact-stiffness refresh
+        self._Kc = None         # K_c - K_normal of the last contact-stiffness refresh
         self._Kc_age = 0        # steps since that refresh
         self.stiffness_every = int(cfg.get("stiffness_every", 1))
         self.analytic_contact = cfg.get("contact_stiffness", "analytic") == "analytic"
@@ -172,9 +172,9 @@ class Integrator:
         return self._Kc is None or self._Kc_age >= self.stiffness_every
 
     def _contact_correction(self, state, dt, jacs=None):
-        """theta^2 dt (K_fd - K_normal): the contact stiffness by finite differences of each
-        pair (with the geometric stiffness of turning normals, which the analytic normal-only
-        term lacks) in place of the analytic one; kept for the Newton iterations of a step,
+        """theta^2 dt (K_c - K_normal): the contact stiffness of each pair, exact (contact_stiffness:
+        analytic) or by finite differences (fd), with the geometric stiffness of turning normals
+        that the assembler's normal-only term lacks, in place of that term; kept for the Newton iterations of a step,
         and for the next stiffness_every - 1 steps unless one fails (it changes with the
         pose far more slowly than the force, and costs ~6 pair evaluations per body, or none
         with contact_stiffness: analytic when the evaluation at state brought them: jacs)."""
