@@ -130,13 +130,15 @@ def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_p
 def test_shipped_estimates_are_a_fixed_point_of_the_estimation_on_the_default_model(tmp_path):
     """Estimation converges on the default model: one iteration of estimate-ligaments on the
     default mesh, warm-started from params/estimated_ligaments.yaml, measures lengths in seven
-    held settles that give back every ligament's eps* and l0 to < 1e-3 relative (tol). The
+    held settles that give back every ligament's eps* and l0 to < 1e-3 relative (tol), or eps*
+    to a change of its length l0 eps* below the settles' resolution (0.1 um). The
     shipped file is then the mechanostat's fixed point for this geometry; it fails when the
     model (meshes, attachments, contact, the law) changed and the estimates were not rerun.
-    Measured: the near-isometric ones (the PCL centrals, the DIP's PCL palmar and ACL dorsal:
-    l_max - l_rest 10-130 um, so 1e-3 of eps* is 10-130 nm) change eps* by up to 8e-4, every
-    other ligament (ranges over 0.6 mm) by at most 1.1e-4 (the ORL, the DIP check rein on its
-    plate). About 45 s on one core."""
+    Measured: every length moves by 5-130 nm (the length l0 eps* of the ORL by 133 nm). The
+    near-isometric ones (the PCL centrals, the DIP's PCL palmar and ACL dorsal: l_max - l_rest
+    10-130 um, so 1e-3 of eps* is 10-130 nm) change eps* by up to 1.4e-3 relative (the PIP PCL
+    central: 13-15 nm; 8e-4 on the machine that wrote the file), every other ligament (ranges
+    over 0.6 mm) by at most 1.4e-4 (the ORL). About 45 s on one core."""
     from finger_sim.finger.builder import load_params
     out = tmp_path / "fixed_point"
     code = main(["run", PARAMS, "--protocol", "estimate-ligaments", "--out", str(out),
@@ -151,7 +153,9 @@ def test_shipped_estimates_are_a_fixed_point_of_the_estimation_on_the_default_mo
     shipped, new = load_params(PARAMS), load_params(PARAMS, sets=[f"estimates={(out / 'estimated_ligaments.yaml').resolve()}"])
     for name, key, _ in estimate.ligament_names(shipped):
         a, b = estimate._entry(shipped, key), estimate._entry(new, key)
-        assert b["eps_star"] == pytest.approx(a["eps_star"], rel=1e-3), name
+        d_eps = abs(b["eps_star"] - a["eps_star"])
+        # 1e-3 relative, or a change of the length l0 eps* below what the settles resolve
+        assert d_eps < 1e-3 * a["eps_star"] or d_eps * a["rest_length"] < estimate.LENGTH_RESOLUTION_MM, name
         assert b["rest_length"] == pytest.approx(a["rest_length"], rel=1e-3), name
         if a["rest_length"] * a["eps_star"] > 0.3:     # l_max - l_rest > 0.3 mm settles far tighter
             assert b["eps_star"] == pytest.approx(a["eps_star"], rel=3e-4), name
@@ -178,3 +182,16 @@ def test_warm_start_needs_estimates_and_a_known_start(tmp_path, capsys):
     assert "expected 'table' or 'estimates', found 'warm'" in capsys.readouterr().err
     assert main(base + ["--set", "protocols.estimate-ligaments.max_iter=-1"]) != 0
     assert "max_iter: expected >= 0, found -1" in capsys.readouterr().err
+
+
+def test_eps_change_is_relative_unless_the_length_it_moves_is_below_the_settles_resolution():
+    """eps_change: |d eps*| / eps* for a ligament with a range (1e-3 of eps* 0.2 is 1e-3); for
+    a near-isometric one (eps* 0.16 %, l0 7 mm) a change moving l0 eps* by 14 nm (< 0.1 um)
+    is below tol although it is 1.25e-3 relative, and one moving it by 140 nm is not."""
+    from finger_sim.protocols.estimate import LENGTH_RESOLUTION_MM, eps_change
+    assert eps_change(0.2002, 0.2, 5.0, 1e-3) == pytest.approx(1e-3, rel=1e-9)
+    assert eps_change(0.0016 + 2e-6, 0.0016, 7.0, 1e-3) < 1e-3
+    assert eps_change(0.0016 + 2e-5, 0.0016, 7.0, 1e-3) > 1e-3
+    # the boundary: a change of exactly the resolution in length is exactly tol
+    d = LENGTH_RESOLUTION_MM / 7.0
+    assert eps_change(0.0016 + d, 0.0016, 7.0, 1e-3) == pytest.approx(1e-3, rel=1e-9)

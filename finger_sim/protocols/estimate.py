@@ -7,7 +7,8 @@ Iteration 0 runs the params as they are without an earlier estimate (rest_length
 range by default: the same assumption on rigidly posed bones), or with start=estimates from
 the loaded estimates (see below); each further iteration runs the Decraemer law at the new
 (eps*, l0), until both change by < tol (1e-3) relative for every ligament or max_iter is
-reached. K stays as given. MODEL.md starts from linear
+reached (a change of eps* that moves the length l0 eps* by < 0.1 um, what the settles
+resolve, counts as below tol: see `eps_change`). K stays as given. MODEL.md starts from linear
 springs; here they would be unstrained in extension, and held at PIP 70 deg they crush the
 PIP (1 mm penetration).
 Each iteration measures the lengths on the simulated (seated) bones, never on rigidly
@@ -62,6 +63,11 @@ HOLD_S = 0.3
 RANGE_DEG = {"pip": 95.0, "dip": 70.0}
 BAND_S = 0.05          # s: the end of each held settle over which its lengths' band is taken
 RESIDUAL_TOL = 0.05    # N, N mm: Newton's residual test in the held settles (0.05 um at 1000 N/mm)
+# mm: what the held settles resolve of a length. Beside the residual test's 0.05 um, the same
+# settles on another machine's arithmetic (BLAS, CPU) move every length by 5-130 nm. For a
+# near-isometric ligament (the PIP PCL central: eps* 0.15 %, l_max - l_rest 11 um) 1e-3 of
+# eps* is ~15 nm, below that: a change of eps* moving l0 eps* by less than this is no change
+LENGTH_RESOLUTION_MM = 1e-4
 HELD_DRAG = 2000.0     # 1/s: at 40 (force protocols) the axial rotation of the MP rattles +-0.2 deg
 HELD_RETRY_SHRINK = 4.0  # a failed settle step is retried at dt / 4 (see held_lengths)
 
@@ -179,6 +185,13 @@ def estimates_target(ctx: Context, write):
     return Path(write)
 
 
+def eps_change(eps, eps_prev, l0, tol):
+    """Change of eps* from eps_prev, relative: |d eps*| / |eps_prev|, but over at least
+    LENGTH_RESOLUTION_MM / (tol l0), so that it is below tol when either the relative change
+    is or the length it moves, l0 |d eps*|, is below LENGTH_RESOLUTION_MM."""
+    return abs(eps - eps_prev) / max(abs(eps_prev), LENGTH_RESOLUTION_MM / (tol * l0), 1e-12)
+
+
 def protocol(ctx: Context) -> int:
     opts = ctx.protocol_options("estimate-ligaments")
     tol = float(opts.get("tol", 1e-3))
@@ -253,7 +266,7 @@ def protocol(ctx: Context) -> int:
                             "eps_star": e if e is not None else float("nan"),
                             "l0_mm": l0 if l0 is not None else float("nan"), "held_band_mm": band[n]})
         if prev is not None:
-            changes = {n: max(abs(e - prev[n][2]) / max(abs(prev[n][2]), 1e-12), abs(l0 - prev[n][3]) / prev[n][3])
+            changes = {n: max(eps_change(e, prev[n][2], prev[n][3], tol), abs(l0 - prev[n][3]) / prev[n][3])
                        for n, (_, _, e, l0) in est.items() if e is not None and prev[n][2] is not None}
             worst = max(changes, key=changes.get)
             change = changes[worst]
