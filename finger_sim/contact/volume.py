@@ -1182,8 +1182,9 @@ def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, t
                 pc = item_piece[idx[p]]
                 if pc >= 0:
                     _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
-                    if mesh == 1 and momB.shape[0] > 0:
-                        _add_surface_moments(momB, pc, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
+                    if momB is not None:
+                        if mesh == 1:
+                            _add_surface_moments(momB, pc, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
             continue
         # inside before an exit, after an entry
         s0 = 0.0
@@ -1199,9 +1200,10 @@ def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, t
             if inside and pc >= 0 and s1 > s0:
                 _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
                           px + s1 * dx, py + s1 * dy, pz + s1 * dz)
-                if mesh == 1 and momB.shape[0] > 0:
-                    _add_surface_moments(momB, pc, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
-                                         px + s1 * dx, py + s1 * dy, pz + s1 * dz)
+                if momB is not None:
+                    if mesh == 1:
+                        _add_surface_moments(momB, pc, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
+                                             px + s1 * dx, py + s1 * dy, pz + s1 * dz)
             s0 = s1
 
 
@@ -1214,7 +1216,7 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
     (each with its own outward normal), made of whole inside triangles and, on crossing
     triangles, the inside parts of their edges and the triangle-triangle intersection
     segments. Returns (accA, accB) (npiece, 7): [V, V*c (3), area vector (3)] of each side.
-    momB (npiece, 27), or no rows: B's side's surface moments (_add_surface_moments) added."""
+    momB (npiece, 27), or None: B's side's surface moments (_add_surface_moments) added."""
     bitsA = index_bits(vA.shape[0])
     bitsB = index_bits(vb.shape[0])
     accA = np.zeros((npiece, 7))
@@ -1239,7 +1241,7 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
             if inpB[tri] == 0 and stateB[i0] == 1 and stateB[i1] == 1 and stateB[i2] == 1:
                 _add_cone(accB, pc, ox, oy, oz, vb[i0, 0], vb[i0, 1], vb[i0, 2], vb[i1, 0], vb[i1, 1],
                           vb[i1, 2], vb[i2, 0], vb[i2, 1], vb[i2, 2])
-                if momB.shape[0] > 0:
+                if momB is not None:
                     _add_surface_moments(momB, pc, vb[i0, 0], vb[i0, 1], vb[i0, 2], vb[i1, 0], vb[i1, 1],
                                          vb[i1, 2], vb[i2, 0], vb[i2, 1], vb[i2, 2])
     # crossing triangles: inside parts of their edges
@@ -1296,7 +1298,7 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
                 j0 = fB[tb, 0]
                 _add_cone(accB, pc, ox, oy, oz, vb[j0, 0], vb[j0, 1], vb[j0, 2], xpt[hi, 0], xpt[hi, 1],
                           xpt[hi, 2], xpt[lo, 0], xpt[lo, 1], xpt[lo, 2])
-                if momB.shape[0] > 0:
+                if momB is not None:
                     _add_surface_moments(momB, pc, vb[j0, 0], vb[j0, 1], vb[j0, 2], xpt[hi, 0], xpt[hi, 1],
                                          xpt[hi, 2], xpt[lo, 0], xpt[lo, 1], xpt[lo, 2])
         g = h
@@ -1499,8 +1501,7 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, n_piece, normal_mod
 @njit(cache=True)
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """`overlap_with_derivatives` without the derivatives (the arguments are documented there)."""
-    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta,
-                                    np.zeros((0, DERIV_COLS)))
+    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta, None)
 
 
 @njit(cache=True)
@@ -1514,8 +1515,8 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     result, less work). diag (8,) int64 receives counts: node pairs visited, leaf pairs,
     crossing triangle pairs, edge crossings, inside vertices of A and of B, local
     triangles, triangle pairs box-tested.
-    dout (MAX_PIECES, DERIV_COLS), or no rows: receives each piece's pose derivative
-    (_piece_derivative), row for row with out.
+    dout (MAX_PIECES, DERIV_COLS), or None (no derivatives): receives each piece's pose
+    derivative (_piece_derivative), row for row with out.
     Returns (number of pieces, status).
     """
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, trA, wA) = A
@@ -1748,20 +1749,27 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         seg[k + 1] += seg[k]
     # --- 4. per piece: volume, centroid, normal; exact (grid_n <= 0) or column integration
     exact = grid_n <= 0
-    deriv = dout.shape[0] > 0
-    momB = np.zeros((npiece if deriv else 0, 27))
+    # `dout is None` / `is not None` tests compile away: a call without derivatives runs a
+    # specialization without the surface-moment code (its mere presence cost ~8 %)
     if exact:
-        accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
-                                    crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA, stateB,
-                                    idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
-                                    wA[S_FLAG], wB[S_FLAG], momB)
+        if dout is None:
+            accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
+                                        crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA,
+                                        stateB, idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
+                                        wA[S_FLAG], wB[S_FLAG], None)
+        else:
+            momB = np.zeros((npiece, 27))
+            accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
+                                        crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA,
+                                        stateB, idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
+                                        wA[S_FLAG], wB[S_FLAG], momB)
         grid_n = FALLBACK_GRID
     hit_cnt = np.zeros(0, np.int64)       # column buffers, allocated when first needed
     hit_z = np.empty((0, MAX_HITS))
     hit_s = np.empty((0, MAX_HITS), np.int8)
     hit_m = np.empty((0, MAX_HITS), np.int8)
     out[:, :] = 0.0
-    if deriv:
+    if dout is not None:
         dout[:, :] = 0.0
     ftri = np.full(2, -1, np.int64)      # the closest points' triangles and weights (derivatives)
     fw = np.zeros((2, 3))
@@ -2018,21 +2026,22 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         out[pc, 10:13] = nc
         out[pc, 13] = x
         out[pc, 14] = area
-        if deriv and not columns and ftri[0] >= 0 and ftri[1] >= 0:
-            _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, n, normal_mode,
-                              ftri[0], fw[0], vA, fA, vnA, ftri[1], fw[1], vb, fB, vnB, R)
+        if dout is not None:
+            if not columns and ftri[0] >= 0 and ftri[1] >= 0:
+                _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, n,
+                                  normal_mode, ftri[0], fw[0], vA, fA, vnA, ftri[1], fw[1], vb, fB, vnB, R)
     # compact: drop empty pieces
     k = 0
     for pc in range(npiece):
         if out[pc, 0] > 0.0:
             if k != pc:
                 out[k, :] = out[pc, :]
-                if deriv:
+                if dout is not None:
                     dout[k, :] = dout[pc, :]
             k += 1
     for pc in range(k, npiece):
         out[pc, :] = 0.0
-        if deriv:
+        if dout is not None:
             dout[pc, :] = 0.0
     _rest(stateA, seedA, nsa, insA)
     _rest(stateB, seedB, nsb, insB)
