@@ -70,14 +70,12 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
     Rr = R1.T @ R2
     tr = R1.T @ (x[i2] - x[i1])
     raw = np.zeros((MAX_PIECES, PIECE_COLS))
-    if jac.shape[0] > 0:
-        draw = np.zeros((MAX_PIECES, DERIV_COLS))
-        npc, status = overlap_with_derivatives(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode,
-                                               leaves, meta, draw)
+    want = jac.shape[0] > 0
+    draw = np.zeros((MAX_PIECES if want else 0, DERIV_COLS))
+    npc, status = overlap_with_derivatives(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode,
+                                           leaves, meta, draw)
+    if want:
         pair_stiffness(jac, raw, draw, npc, R1, x[i1], x[i2], K, e)
-    else:   # the kernel's specialization without derivatives
-        npc, status = overlap_with_derivatives(A, B, Rr, tr, grid_n, raw, np.zeros(8, np.int64), normal_mode,
-                                               leaves, meta, None)
     ftot = 0.0
     depth = 0.0
     vol = 0.0

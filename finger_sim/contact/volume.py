@@ -1501,7 +1501,8 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, n_piece, normal_mod
 @njit(cache=True)
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """`overlap_with_derivatives` without the derivatives (the arguments are documented there)."""
-    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta, None)
+    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta,
+                                    np.zeros((0, DERIV_COLS)))
 
 
 @njit(cache=True)
@@ -1515,8 +1516,8 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     result, less work). diag (8,) int64 receives counts: node pairs visited, leaf pairs,
     crossing triangle pairs, edge crossings, inside vertices of A and of B, local
     triangles, triangle pairs box-tested.
-    dout (MAX_PIECES, DERIV_COLS), or None (no derivatives): receives each piece's pose
-    derivative (_piece_derivative), row for row with out.
+    dout (MAX_PIECES, DERIV_COLS), or no rows: receives each piece's pose derivative
+    (_piece_derivative), row for row with out.
     Returns (number of pieces, status).
     """
     (vA, fA, nA, vnA, ocA, oaA, ohA, lA, rA, sA, cA, oA, vvaA, vviA, vtaA, vtiA, trA, wA) = A
@@ -1749,16 +1750,19 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         seg[k + 1] += seg[k]
     # --- 4. per piece: volume, centroid, normal; exact (grid_n <= 0) or column integration
     exact = grid_n <= 0
-    # `dout is None` / `is not None` tests compile away: a call without derivatives runs a
-    # specialization without the surface-moment code (its mere presence cost ~8 %)
+    deriv = dout.shape[0] > 0
+    momB = np.zeros((npiece if deriv else 0, 27))
+    # momB None: numba compiles away the `momB is not None` branches, so a call without
+    # derivatives runs an _exact_moments without the surface-moment code (its mere presence
+    # there cost ~8 % of a call). Only this function has two versions: one of the whole
+    # kernel would add ~50 s to the first run's compile
     if exact:
-        if dout is None:
+        if not deriv:
             accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
                                         crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA,
                                         stateB, idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
                                         wA[S_FLAG], wB[S_FLAG], None)
         else:
-            momB = np.zeros((npiece, 27))
             accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
                                         crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA,
                                         stateB, idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
@@ -1769,7 +1773,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     hit_s = np.empty((0, MAX_HITS), np.int8)
     hit_m = np.empty((0, MAX_HITS), np.int8)
     out[:, :] = 0.0
-    if dout is not None:
+    if deriv:
         dout[:, :] = 0.0
     ftri = np.full(2, -1, np.int64)      # the closest points' triangles and weights (derivatives)
     fw = np.zeros((2, 3))
@@ -2026,22 +2030,21 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         out[pc, 10:13] = nc
         out[pc, 13] = x
         out[pc, 14] = area
-        if dout is not None:
-            if not columns and ftri[0] >= 0 and ftri[1] >= 0:
-                _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, n,
-                                  normal_mode, ftri[0], fw[0], vA, fA, vnA, ftri[1], fw[1], vb, fB, vnB, R)
+        if deriv and not columns and ftri[0] >= 0 and ftri[1] >= 0:
+            _piece_derivative(dout[pc], vol, c, momB[pc], accB[pc, 4:7], t, p1, p2, m1, m2, n, normal_mode,
+                              ftri[0], fw[0], vA, fA, vnA, ftri[1], fw[1], vb, fB, vnB, R)
     # compact: drop empty pieces
     k = 0
     for pc in range(npiece):
         if out[pc, 0] > 0.0:
             if k != pc:
                 out[k, :] = out[pc, :]
-                if dout is not None:
+                if deriv:
                     dout[k, :] = dout[pc, :]
             k += 1
     for pc in range(k, npiece):
         out[pc, :] = 0.0
-        if dout is not None:
+        if deriv:
             dout[pc, :] = 0.0
     _rest(stateA, seedA, nsa, insA)
     _rest(stateB, seedB, nsb, insB)
