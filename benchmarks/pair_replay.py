@@ -5,7 +5,7 @@
 A flexion's wall time on this VM moves by +-20 % from run to run, more than most kernel
 changes. This records every contact-pair call of one default flexion (the pair, B's pose in
 A's frame, the descent cache it used, and whether it asked for the loads' derivatives: residuals
-and stiffness refreshes alike, 21k calls)
+and stiffness refreshes alike: 9.2k calls since the stiffness is analytic, 21k before)
 once, to FILE (default /tmp/finger_pair_calls.pkl; reused when it exists), then replays
 them through `contact.volume.overlap_pieces` with fresh caches, so the caches rebuild and
 are reused exactly as in the run. Printed per pair: microseconds per call that rebuilt its
