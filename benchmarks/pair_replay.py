@@ -102,6 +102,32 @@ def load_kernel(path):
     return mod
 
 
+def load_calls(path, margin=None):
+    """The recorded pair calls in `path` (recorded there first when it is missing), every
+    cache margin set to `margin` (mm) when given."""
+    path = Path(path)
+    if path.exists():
+        with open(path, "rb") as fh:
+            data = pickle.load(fh)
+    else:
+        print(f"recording the pair calls of a default flexion to {path} ...")
+        data = record(path)
+    if margin is not None:
+        data["margins"] = {k: margin for k in data["margins"]}
+    return data
+
+
+def finger_pairs():
+    """(model, each pair's two packed meshes, each pair's normal mode) of the default finger."""
+    from finger_sim.compile import compile_scene
+    from finger_sim.finger.builder import load_finger
+    from finger_sim.spec import validate_scene
+    m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml"), "finger"))
+    arrays = [mm.arrays() for mm in m.meshes]
+    pairs = [(arrays[m.body_mesh[m.pair_b1[p]]], arrays[m.body_mesh[m.pair_b2[p]]]) for p in range(len(m.pair_names))]
+    return m, pairs, [int(k) for k in m.pair_normal]
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--calls", default=str(Path(tempfile.gettempdir()) / "finger_pair_calls.pkl"))
@@ -109,24 +135,9 @@ def main():
     ap.add_argument("--reps", type=int, default=3)
     ap.add_argument("--margin", type=float, default=None, help="cache margin (mm) instead of the run's")
     args = ap.parse_args()
-    path = Path(args.calls)
-    if path.exists():
-        with open(path, "rb") as fh:
-            data = pickle.load(fh)
-    else:
-        print(f"recording the pair calls of a default flexion to {path} ...")
-        data = record(path)
-    if args.margin is not None:
-        data["margins"] = {k: args.margin for k in data["margins"]}
+    data = load_calls(args.calls, args.margin)
     import finger_sim.contact.volume as V
-    from finger_sim.compile import compile_scene
-    from finger_sim.finger.builder import load_finger
-    from finger_sim.simulate import Simulation
-    from finger_sim.spec import validate_scene
-    m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml"), "finger"))
-    arrays = [mm.arrays() for mm in m.meshes]
-    pairs = [(arrays[m.body_mesh[m.pair_b1[p]]], arrays[m.body_mesh[m.pair_b2[p]]]) for p in range(len(m.pair_names))]
-    normal = [int(k) for k in m.pair_normal]
+    m, pairs, normal = finger_pairs()
     kernels = [("package", V)] + ([(args.against, load_kernel(args.against))] if args.against else [])
     best, first = {}, {}
     for name, mod in kernels:

@@ -17,7 +17,6 @@ moves them this stops with the line it could not find.
 from __future__ import annotations
 
 import argparse
-import pickle
 import sys
 import tempfile
 import time
@@ -75,25 +74,11 @@ def main():
     ap.add_argument("--margin", type=float, default=None, help="cache margin (mm) instead of the run's")
     ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args()
-    path = Path(args.calls)
-    if path.exists():
-        with open(path, "rb") as fh:
-            data = pickle.load(fh)
-    else:
-        print(f"recording the pair calls of a default flexion to {path} ...")
-        data = pair_replay.record(path)
-    if args.margin is not None:
-        data["margins"] = {k: args.margin for k in data["margins"]}
+    data = pair_replay.load_calls(args.calls, args.margin)
     copy = Path(tempfile.mkdtemp(prefix="pair_stages_")) / "volume_stages.py"
     copy.write_text(instrumented((ROOT / "finger_sim/contact/volume.py").read_text()))
     mod = pair_replay.load_kernel(copy)
-    from finger_sim.compile import compile_scene
-    from finger_sim.finger.builder import load_finger
-    from finger_sim.spec import validate_scene
-    m = compile_scene(validate_scene(load_finger(ROOT / "params/finger.yaml"), "finger"))
-    arrays = [mm.arrays() for mm in m.meshes]
-    pairs = [(arrays[m.body_mesh[m.pair_b1[p]]], arrays[m.body_mesh[m.pair_b2[p]]]) for p in range(len(m.pair_names))]
-    normal = [int(k) for k in m.pair_normal]
+    m, pairs, normal = pair_replay.finger_pairs()
     npair = len(pairs)
 
     def replay():
