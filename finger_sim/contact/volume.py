@@ -1751,7 +1751,6 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     # --- 4. per piece: volume, centroid, normal; exact (grid_n <= 0) or column integration
     exact = grid_n <= 0
     deriv = dout.shape[0] > 0
-    momB = np.zeros((npiece if deriv else 0, 27))
     # momB None: numba compiles away the `momB is not None` branches, so a call without
     # derivatives runs an _exact_moments without the surface-moment code (its mere presence
     # there cost ~8 % of a call). Only this function has two versions: one of the whole
@@ -1763,6 +1762,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
                                         stateB, idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
                                         wA[S_FLAG], wB[S_FLAG], None)
         else:
+            momB = np.zeros((npiece, 27))
             accA, accB = _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_pair, nx,
                                         crossed, table, order, cr_s, cr_exit, cr_pair, cr_other, stateA,
                                         stateB, idxA, idxB, item_piece, loc_tri, loc_mesh, piece, nloc, npiece,
