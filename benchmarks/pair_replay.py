@@ -59,11 +59,13 @@ def record(path):
     return data
 
 
-def replay(mod, pairs, normal, data, keep=False):
-    """(seconds per pair and mode, tested pairs per reused call per pair, results or None)."""
+def replay(mod, pairs, normal, data, keep=False, ndiag=8, each=None):
+    """(seconds per pair and mode, tested pairs per reused call per pair, results or None).
+    ndiag: length of the kernel's diag array, cleared before each call; each(pair, use,
+    diag), if given, is called after each call (use 1: it reused the recorded pairs)."""
     caches = {k: mod.new_leaf_cache(mg) for k, mg in data["margins"].items()}
     out = np.zeros((mod.MAX_PIECES, mod.PIECE_COLS))
-    diag = np.zeros(8, np.int64)
+    diag = np.zeros(ndiag, np.int64)
     npair = len(pairs)
     sec = np.zeros((npair, 2))          # [build, use]
     cnt = np.zeros((npair, 2))
@@ -75,6 +77,7 @@ def replay(mod, pairs, normal, data, keep=False):
         A, B = pairs[p]
         leaves, meta = caches[key] if key is not None else mod.new_leaf_cache()
         pose = meta[11:14].copy()
+        diag[:] = 0
         t0 = time.perf_counter()
         if deriv and flag and flag[0]:
             n, _ = mod.overlap_with_derivatives(A, B, R, t, 0, out, diag, normal[p], leaves, meta, dout)
@@ -86,6 +89,8 @@ def replay(mod, pairs, normal, data, keep=False):
         cnt[p, use] += 1
         if use:
             tested[p] += diag[7]
+        if each is not None:
+            each(p, use, diag)
         if keep:
             res.append(out[:max(n, 1)].copy())
     return sec, cnt, tested / np.maximum(cnt[:, 1], 1), res

@@ -82,30 +82,14 @@ def main():
     npair = len(pairs)
 
     def replay():
-        caches = {k: mod.new_leaf_cache(mg) for k, mg in data["margins"].items()}
-        out = np.zeros((mod.MAX_PIECES, mod.PIECE_COLS))
-        dout = np.zeros((mod.MAX_PIECES, mod.DERIV_COLS))
         cyc = np.zeros((npair, 2, len(STAGES)))
         counts = np.zeros((npair, 2, 8))
-        calls = np.zeros((npair, 2))
-        wall = np.zeros((npair, 2))
-        diag = np.zeros(16, np.int64)
-        for p, key, R, t, *flag in data["calls"]:
-            A, B = pairs[p]
-            leaves, meta = caches[key] if key is not None else mod.new_leaf_cache()
-            pose = meta[11:14].copy()
-            diag[:] = 0
-            t0 = time.perf_counter()
-            if flag and flag[0]:
-                mod.overlap_with_derivatives(A, B, R, t, 0, out, diag, normal[p], leaves, meta, dout)
-            else:
-                mod.overlap_pieces(A, B, R, t, 0, out, diag, normal[p], leaves, meta)
-            dt = time.perf_counter() - t0
-            use = int(np.array_equal(pose, meta[11:14]) and meta[0] >= 0)
+
+        def each(p, use, diag):
             cyc[p, use] += diag[8:14]
             counts[p, use] += diag[:8]
-            calls[p, use] += 1
-            wall[p, use] += dt
+
+        wall, calls, _, _ = pair_replay.replay(mod, pairs, normal, data, ndiag=16, each=each)
         return cyc, counts, calls, wall
 
     t0 = time.time()
