@@ -405,20 +405,30 @@ def test_column_grid_converges_to_the_exact_overlap():
     assert err[2] < err[0] and err[2] < 2e-3 and err[1] < 1e-2
 
 
-def test_edge_key_table_finds_what_a_binary_search_finds():
-    """The hashed edge-key lookup of the contact kernel against np.searchsorted: keys of both
-    signs (A's edges >= 0, B's < 0), repeats, and keys that are absent."""
-    from finger_sim.contact.volume import _key_first, _key_table
+def test_edge_key_groups_and_table_find_what_a_stable_sort_finds():
+    """The contact kernel's grouping of edge keys (volume._group_keys) against a stable
+    np.argsort: keys of both signs (A's edges >= 0, B's < 0), repeats and absent keys. Each
+    group is the sorted run of that key (same indices, same order), the groups follow their
+    keys' first occurrence, and the hashed lookup gives the index of a key's first occurrence
+    in the grouped keys, -1 for an absent key."""
+    from finger_sim.contact.volume import _group_keys, _key_first
     rng = np.random.default_rng(3)
     for n in (0, 1, 5, 200, 3000):
-        keys = np.sort(np.concatenate([rng.integers(-10**10, 10**10, n), rng.integers(-50, 50, n // 3)]))
-        keys = np.sort(np.concatenate([keys, keys[: n // 4]]))          # repeated keys
-        table = _key_table(keys)
+        keys = np.concatenate([rng.integers(-10**10, 10**10, n), rng.integers(-50, 50, n // 3)])
+        keys = np.concatenate([keys, keys[: n // 4]])                    # repeated keys
+        rng.shuffle(keys)
+        order, table = _group_keys(keys)
+        grouped = keys[order]
+        distinct, first = np.unique(keys, return_index=True)
+        stable = np.argsort(keys, kind="stable")
+        runs = {k: list(stable[keys[stable] == k]) for k in distinct}
+        heads = [int(k) for k in distinct[np.argsort(first)]]            # by first occurrence
+        expect = [i for k in heads for i in runs[k]]
+        np.testing.assert_array_equal(order, np.array(expect, np.int64).reshape(-1))
         probes = np.concatenate([keys, rng.integers(-10**10, 10**10, 500), np.arange(-60, 60)])
         for key in probes:
-            i = int(np.searchsorted(keys, key))
-            expect = i if i < len(keys) and keys[i] == key else -1
-            assert _key_first(table, keys, int(key)) == expect
+            hit = np.flatnonzero(grouped == key)
+            assert _key_first(table, grouped, int(key)) == (hit[0] if hit.size else -1)
 
 
 def test_radix_sorted_keys_match_numpy_sort():

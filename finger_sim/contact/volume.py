@@ -326,12 +326,13 @@ def _edge_ends(key, bits):
 
 @njit(cache=True, inline="always")
 def _record(mesh, pi, qi, bits, s, leaving):
-    """A crossing of edge pi->qi (of `mesh`) in canonical lo->hi direction: (key, s, exit)."""
+    """A crossing of edge pi->qi (of `mesh`; `leaving`: pi is inside) at s along the edge in
+    canonical lo->hi direction: (key, s, exit)."""
     if pi < qi:
-        lo, hi, sl, ex = pi, qi, s, leaving
+        lo, hi, ex = pi, qi, leaving
     else:
-        lo, hi, sl, ex = qi, pi, 1.0 - s, not leaving
-    return _edge_key(mesh, lo, hi, bits), sl, 1 if ex else 0
+        lo, hi, ex = qi, pi, not leaving
+    return _edge_key(mesh, lo, hi, bits), s, 1 if ex else 0
 
 
 @njit(cache=True)
@@ -376,23 +377,51 @@ def _sorted_keys(keys):
 
 
 @njit(cache=True)
-def _key_table(sorted_keys):
-    """Open-addressing hash of the distinct sorted edge keys -> index of each one's first
-    occurrence (-1 empty). The joins and the edge parts look up thousands of edges per call;
-    a binary search each made a cached evaluation 5-11 % slower."""
+def _group_keys(keys):
+    """(order, table) for edge keys of either sign: order lists the indices of `keys` with
+    equal keys together (groups in order of first occurrence, indices ascending within a
+    group), and table is an open-addressing hash of keys[order] -> index of each key's first
+    occurrence there (`_key_first`). The joins and the edge parts look up thousands of edges
+    per call: a binary search each made a cached evaluation 5-11 % slower. Nothing needs the
+    groups in key order, and this is ~5x faster than np.argsort on the ~650 crossings of a
+    cached pip call (where the argsort was ~13 % of the call)."""
+    n = keys.shape[0]
     size = 64
-    while size < 2 * sorted_keys.shape[0]:
+    while size < 2 * n:
         size *= 2
-    table = np.full(size, -1, np.int64)
+    table = np.full(size, -1, np.int64)   # slot -> group, then -> the group's first index
     mask = size - 1
-    for g in range(sorted_keys.shape[0]):
-        if g > 0 and sorted_keys[g] == sorted_keys[g - 1]:
-            continue
-        h = _key_slot(sorted_keys[g], mask)
-        while table[h] >= 0:
+    group = np.empty(n, np.int64)
+    gkey = np.empty(n, np.int64)
+    start = np.zeros(n + 1, np.int64)
+    ng = 0
+    for i in range(n):
+        key = keys[i]
+        h = _key_slot(key, mask)
+        while True:
+            g = table[h]
+            if g < 0:
+                g = ng
+                table[h] = g
+                gkey[g] = key
+                ng += 1
+                break
+            if gkey[g] == key:
+                break
             h = (h + 1) & mask
-        table[h] = g
-    return table
+        group[i] = g
+        start[g + 1] += 1
+    for g in range(ng):
+        start[g + 1] += start[g]
+    for h in range(size):
+        if table[h] >= 0:
+            table[h] = start[table[h]]
+    order = np.empty(n, np.int64)
+    for i in range(n):
+        g = group[i]
+        order[start[g]] = i
+        start[g] += 1
+    return order, table
 
 
 @njit(cache=True, inline="always")
@@ -402,15 +431,15 @@ def _key_slot(key, mask):
 
 
 @njit(cache=True, inline="always")
-def _key_first(table, sorted_keys, key):
-    """Index of key's first occurrence in sorted_keys (hashed by `_key_table`), or -1."""
+def _key_first(table, grouped_keys, key):
+    """Index of key's first occurrence in the grouped keys (hashed by `_group_keys`), or -1."""
     mask = table.shape[0] - 1
     h = _key_slot(key, mask)
     while True:
         g = table[h]
         if g < 0:
             return -1
-        if sorted_keys[g] == key:
+        if grouped_keys[g] == key:
             return g
         h = (h + 1) & mask
 
@@ -422,9 +451,10 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, see
     An edge may cross the other surface more than once (a long edge over a small
     bump); its ends are classified by the crossing nearest to each of them.
     Every classified vertex goes to seedA / seedB (with repeats), so nothing later
-    has to scan all vertices. Returns (argsort of cr_key, n seeds A, n seeds B).
+    has to scan all vertices. Returns (order, table) of `_group_keys(cr_key)`, n seeds A,
+    n seeds B.
     """
-    order = np.argsort(cr_key)
+    order, table = _group_keys(cr_key)
     n = order.shape[0]
     nsa = 0
     nsb = 0
@@ -456,7 +486,7 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, see
         st[lo] = 1 if cr_exit[kmin] == 1 else 2
         st[hi] = 2 if cr_exit[kmax] == 1 else 1
         i = j
-    return order, nsa, nsb
+    return order, table, nsa, nsb
 
 
 @njit(cache=True)
@@ -886,9 +916,12 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
             if w0 != _edge_side(px, py, pz, qx, qy, qz, tv[co + 2, 0], tv[co + 2, 1], tv[co + 2, 2],
                                 tv[co, 0], tv[co, 1], tv[co, 2], c2, c0):
                 continue
-            s = min(1.0, max(0.0, dp / (dp - dq)))
-            px, py, pz = tv[cp, 0], tv[cp, 1], tv[cp, 2]
-            qx, qy, qz = tv[cq, 0], tv[cq, 1], tv[cq, 2]
+            # where, from the lower-index end: the edge's two triangles find the same point
+            # bit for bit, whichever of their crossings the later stages keep
+            if pi < qi:
+                s = min(1.0, max(0.0, dp / (dp - dq)))
+            else:
+                s = min(1.0, max(0.0, dq / (dq - dp)))
             x0 = px + s * (qx - px)
             x1 = py + s * (qy - py)
             x2 = pz + s * (qz - pz)
@@ -1565,7 +1598,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         return 0, STATUS_OVERFLOW
     seedA = np.empty(2 * ncr, np.int64)
     seedB = np.empty(2 * ncr, np.int64)
-    order, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
+    order, table, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
                                    bitsA, bitsB, seedA, seedB)
     # --- 2. inside regions
     # guard against a flood that escapes (penetration deeper than the local model):
@@ -1603,7 +1636,6 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     crossed = np.empty(ncr, np.int64)
     for k in range(ncr):
         crossed[k] = cr_key[order[k]]
-    table = _key_table(crossed)
     i = 0
     while i < ncr:
         j = i + 1
