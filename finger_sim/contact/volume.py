@@ -1685,7 +1685,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
                 _union(parent, k, idxB[vbv])
     piece_of_root = np.full(nitem, -1, np.int64)
     item_piece = np.empty(nitem, np.int64)
-    npiece = 0
+    npiece = np.int64(0)    # not the literal 0: numba would compile its callees for that type too
     for it in range(nitem):
         r = _find(parent, it)
         if piece_of_root[r] < 0:
@@ -1754,7 +1754,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     loc_tri = np.empty(ne, np.int64)
     loc_mesh = np.empty(ne, np.int8)
     piece = np.empty(ne, np.int64)
-    nloc = 0
+    nloc = np.int64(0)      # as npiece
     for k in range(ne):
         if k > 0 and ekey[k] == ekey[k - 1]:
             continue
