@@ -1532,6 +1532,226 @@ def _piece_derivative(d, vol, c, mom, sv, t, p1, p2, m1, m2, n_piece, normal_mod
 
 
 @njit(cache=True)
+def _column_moments(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB, stateA, stateB, xpt, xpt_pair, nx,
+                    item_piece, grid_n, hit_cnt, hit_z, hit_s, hit_m):
+    """Volume, centroid, normal and area of overlap piece `pc` by column integration: a
+    grid_n x grid_n grid of columns along the piece's normal over its footprint, each
+    column's length inside both solids read from its sorted surface crossings (`_raster`).
+    The approximation (contact.grid > 0) and the fallback where the exact boundary does not
+    close. hit_*: column buffers (grid_n^2 rows). Returns (volume, centroid, unit normal,
+    area, overflow); volume 0 when the piece has no columns inside both."""
+    overflow = False
+    nrm = _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB)
+    nn = math.sqrt(nrm @ nrm)
+    if nn == 0.0:
+        return 0.0, np.zeros(3), np.zeros(3), 0.0, overflow
+    n = nrm / nn
+    # orthonormal (e1, e2, n), right-handed
+    if abs(n[0]) < 0.6:
+        e1 = np.array([0.0, -n[2], n[1]])
+    else:
+        e1 = np.array([n[2], 0.0, -n[0]])
+    e1 /= math.sqrt(e1 @ e1)
+    e2 = np.cross(n, e1)
+    # footprint: crossing points and inside vertices of this piece (scalar dot
+    # products: np.dot on 3-vectors is a BLAS call per point)
+    e10, e11, e12 = e1[0], e1[1], e1[2]
+    e20, e21, e22 = e2[0], e2[1], e2[2]
+    umin = 1e300
+    umax = -1e300
+    vmin = 1e300
+    vmax = -1e300
+    for k in range(nx):
+        if item_piece[xpt_pair[k]] == pc:
+            pu = xpt[k, 0] * e10 + xpt[k, 1] * e11 + xpt[k, 2] * e12
+            pv = xpt[k, 0] * e20 + xpt[k, 1] * e21 + xpt[k, 2] * e22
+            umin = min(umin, pu)
+            umax = max(umax, pu)
+            vmin = min(vmin, pv)
+            vmax = max(vmax, pv)
+    for it in range(nloc):
+        if piece[it] != pc:
+            continue
+        tri = loc_tri[it]
+        for e in range(3):
+            if loc_mesh[it] == 0:
+                vi = fA[tri, e]
+                if stateA[vi] != 1:
+                    continue
+                px, py, pz = vA[vi, 0], vA[vi, 1], vA[vi, 2]
+            else:
+                vi = fB[tri, e]
+                if stateB[vi] != 1:
+                    continue
+                px, py, pz = vb[vi, 0], vb[vi, 1], vb[vi, 2]
+            pu = px * e10 + py * e11 + pz * e12
+            pv = px * e20 + py * e21 + pz * e22
+            umin = min(umin, pu)
+            umax = max(umax, pu)
+            vmin = min(vmin, pv)
+            vmax = max(vmax, pv)
+    if umax <= umin or vmax <= vmin:
+        return 0.0, np.zeros(3), n, 0.0, overflow
+    pad_u = 0.02 * (umax - umin) + 1e-9
+    pad_v = 0.02 * (vmax - vmin) + 1e-9
+    gu = umin - pad_u
+    gv = vmin - pad_v
+    du = (umax - umin + 2 * pad_u) / grid_n
+    dv = (vmax - vmin + 2 * pad_v) / grid_n
+    hit_cnt[:] = 0
+    n0, n1, n2 = n[0], n[1], n[2]
+    for it in range(nloc):
+        if piece[it] != pc:
+            continue
+        tri = loc_tri[it]
+        if loc_mesh[it] == 0:
+            V = vA
+            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
+            mid = 0
+        else:
+            V = vb
+            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
+            mid = 1
+        x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
+        x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
+        x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
+        ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
+        wx, wy, wz = x2 - x0, y2 - y0, z2 - z0
+        facing = (uy * wz - uz * wy) * n0 + (uz * wx - ux * wz) * n1 + (ux * wy - uy * wx) * n2
+        sense = 1 if facing > 0.0 else -1
+        if _raster(x0 * e10 + y0 * e11 + z0 * e12, x0 * e20 + y0 * e21 + z0 * e22, x0 * n0 + y0 * n1 + z0 * n2,
+                   x1 * e10 + y1 * e11 + z1 * e12, x1 * e20 + y1 * e21 + z1 * e22, x1 * n0 + y1 * n1 + z1 * n2,
+                   x2 * e10 + y2 * e11 + z2 * e12, x2 * e20 + y2 * e21 + z2 * e22, x2 * n0 + y2 * n1 + z2 * n2,
+                   sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
+            status = STATUS_OVERFLOW
+    vol = 0.0
+    mu = 0.0
+    mv = 0.0
+    mz = 0.0
+    ncell = 0
+    for i in range(grid_n):
+        pu = gu + (i + 0.5) * du
+        for j in range(grid_n):
+            cell = i * grid_n + j
+            m = hit_cnt[cell]
+            if m < 2:
+                continue
+            # insertion sort by z
+            for a in range(1, m):
+                zk = hit_z[cell, a]
+                sk = hit_s[cell, a]
+                mk = hit_m[cell, a]
+                b = a - 1
+                while b >= 0 and hit_z[cell, b] > zk:
+                    hit_z[cell, b + 1] = hit_z[cell, b]
+                    hit_s[cell, b + 1] = hit_s[cell, b]
+                    hit_m[cell, b + 1] = hit_m[cell, b]
+                    b -= 1
+                hit_z[cell, b + 1] = zk
+                hit_s[cell, b + 1] = sk
+                hit_m[cell, b + 1] = mk
+            first_a = 0
+            first_b = 0
+            for a in range(m):
+                if hit_m[cell, a] == 0 and first_a == 0:
+                    first_a = hit_s[cell, a]
+                if hit_m[cell, a] == 1 and first_b == 0:
+                    first_b = hit_s[cell, a]
+            if first_a == 0 or first_b == 0:
+                continue
+            in_a = first_a > 0   # first crossing is an exit: the column starts inside
+            in_b = first_b > 0
+            zp = hit_z[cell, 0]
+            length = 0.0
+            zmom = 0.0
+            for a in range(m):
+                z = hit_z[cell, a]
+                if in_a and in_b:
+                    length += z - zp
+                    zmom += 0.5 * (z * z - zp * zp)
+                if hit_m[cell, a] == 0:
+                    in_a = hit_s[cell, a] < 0
+                else:
+                    in_b = hit_s[cell, a] < 0
+                zp = z
+            if length > 0.0:
+                pv = gv + (j + 0.5) * dv
+                vol += length
+                mu += pu * length
+                mv += pv * length
+                mz += zmom
+                ncell += 1
+    if vol <= 0.0:
+        return 0.0, np.zeros(3), n, 0.0, overflow
+    cu = mu / vol
+    cv = mv / vol
+    cz = mz / vol
+    vol *= du * dv
+    c = cu * e1 + cv * e2 + cz * n
+    area = ncell * du * dv
+    return vol, c, n, area, overflow
+
+
+@njit(cache=True)
+def _closest_points(c, pc, seg, loc_tri, vA, fA, trA, vnA, vb, fB, trB, vnB, R, p1, p2, m1, m2, ftri, fw):
+    """Points of A's and B's surfaces nearest to c among piece `pc`'s local triangles
+    (seg: each piece's run of them per side) into p1, p2, with the interpolated outward
+    vertex normals there (m1, m2; B's turned into A's frame by R), each one's triangle
+    (ftri) and barycentric weights (fw). A side with no local triangle keeps its inputs."""
+    cx, cy, cz = c[0], c[1], c[2]
+    for side in range(2):
+        V = vA if side == 0 else vb
+        F = fA if side == 0 else fB
+        TR = trA if side == 0 else trB
+        seed = -1
+        dmin = 1e300
+        lo = seg[2 * pc + side]
+        hi = seg[2 * pc + side + 1]
+        for it in range(lo, hi):
+            i0 = F[loc_tri[it], 0]
+            d = (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2
+            if d < dmin:
+                dmin = d
+                seed = it
+        if seed < 0:
+            continue
+        tri = loc_tri[seed]
+        i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
+        wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1], V[i1, 2],
+                                   V[i2, 0], V[i2, 1], V[i2, 2])
+        reach = math.sqrt((wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0] - cx) ** 2 +
+                          (wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1] - cy) ** 2 +
+                          (wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2] - cz) ** 2) * (1.0 + 1e-12) + 1e-12
+        best = 1e300
+        for it in range(lo, hi):
+            tri = loc_tri[it]
+            i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
+            lim = reach + TR[tri]
+            if (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2 > lim * lim:
+                continue
+            wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1],
+                                       V[i1, 2], V[i2, 0], V[i2, 1], V[i2, 2])
+            qx = wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0]
+            qy = wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1]
+            qz = wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2]
+            d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
+            if d < best:
+                best = d
+                ftri[side] = tri
+                fw[side, 0], fw[side, 1], fw[side, 2] = wa, wb, wc
+                if side == 0:
+                    p1[0], p1[1], p1[2] = qx, qy, qz
+                    for k in range(3):
+                        m1[k] = wa * vnA[i0, k] + wb * vnA[i1, k] + wc * vnA[i2, k]
+                else:
+                    p2[0], p2[1], p2[2] = qx, qy, qz
+                    for k in range(3):
+                        m2[k] = R[k, 0] * (wa * vnB[i0, 0] + wb * vnB[i1, 0] + wc * vnB[i2, 0]) + \
+                            R[k, 1] * (wa * vnB[i0, 1] + wb * vnB[i1, 1] + wc * vnB[i2, 1]) + \
+                            R[k, 2] * (wa * vnB[i0, 2] + wb * vnB[i1, 2] + wc * vnB[i2, 2])
+
+
+@njit(cache=True)
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
     """`overlap_with_derivatives` without the derivatives (the arguments are documented there)."""
     return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta,
@@ -1835,154 +2055,13 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
                 hit_z = np.empty((grid_n * grid_n, MAX_HITS))
                 hit_s = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
                 hit_m = np.empty((grid_n * grid_n, MAX_HITS), np.int8)
-            nrm = _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB)
-            nn = math.sqrt(nrm @ nrm)
-            if nn == 0.0:
-                continue
-            n = nrm / nn
-            # orthonormal (e1, e2, n), right-handed
-            if abs(n[0]) < 0.6:
-                e1 = np.array([0.0, -n[2], n[1]])
-            else:
-                e1 = np.array([n[2], 0.0, -n[0]])
-            e1 /= math.sqrt(e1 @ e1)
-            e2 = np.cross(n, e1)
-            # footprint: crossing points and inside vertices of this piece (scalar dot
-            # products: np.dot on 3-vectors is a BLAS call per point)
-            e10, e11, e12 = e1[0], e1[1], e1[2]
-            e20, e21, e22 = e2[0], e2[1], e2[2]
-            umin = 1e300
-            umax = -1e300
-            vmin = 1e300
-            vmax = -1e300
-            for k in range(nx):
-                if item_piece[xpt_pair[k]] == pc:
-                    pu = xpt[k, 0] * e10 + xpt[k, 1] * e11 + xpt[k, 2] * e12
-                    pv = xpt[k, 0] * e20 + xpt[k, 1] * e21 + xpt[k, 2] * e22
-                    umin = min(umin, pu)
-                    umax = max(umax, pu)
-                    vmin = min(vmin, pv)
-                    vmax = max(vmax, pv)
-            for it in range(nloc):
-                if piece[it] != pc:
-                    continue
-                tri = loc_tri[it]
-                for e in range(3):
-                    if loc_mesh[it] == 0:
-                        vi = fA[tri, e]
-                        if stateA[vi] != 1:
-                            continue
-                        px, py, pz = vA[vi, 0], vA[vi, 1], vA[vi, 2]
-                    else:
-                        vi = fB[tri, e]
-                        if stateB[vi] != 1:
-                            continue
-                        px, py, pz = vb[vi, 0], vb[vi, 1], vb[vi, 2]
-                    pu = px * e10 + py * e11 + pz * e12
-                    pv = px * e20 + py * e21 + pz * e22
-                    umin = min(umin, pu)
-                    umax = max(umax, pu)
-                    vmin = min(vmin, pv)
-                    vmax = max(vmax, pv)
-            if umax <= umin or vmax <= vmin:
-                continue
-            pad_u = 0.02 * (umax - umin) + 1e-9
-            pad_v = 0.02 * (vmax - vmin) + 1e-9
-            gu = umin - pad_u
-            gv = vmin - pad_v
-            du = (umax - umin + 2 * pad_u) / grid_n
-            dv = (vmax - vmin + 2 * pad_v) / grid_n
-            hit_cnt[:] = 0
-            n0, n1, n2 = n[0], n[1], n[2]
-            for it in range(nloc):
-                if piece[it] != pc:
-                    continue
-                tri = loc_tri[it]
-                if loc_mesh[it] == 0:
-                    V = vA
-                    i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
-                    mid = 0
-                else:
-                    V = vb
-                    i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
-                    mid = 1
-                x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
-                x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
-                x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
-                ux, uy, uz = x1 - x0, y1 - y0, z1 - z0
-                wx, wy, wz = x2 - x0, y2 - y0, z2 - z0
-                facing = (uy * wz - uz * wy) * n0 + (uz * wx - ux * wz) * n1 + (ux * wy - uy * wx) * n2
-                sense = 1 if facing > 0.0 else -1
-                if _raster(x0 * e10 + y0 * e11 + z0 * e12, x0 * e20 + y0 * e21 + z0 * e22, x0 * n0 + y0 * n1 + z0 * n2,
-                           x1 * e10 + y1 * e11 + z1 * e12, x1 * e20 + y1 * e21 + z1 * e22, x1 * n0 + y1 * n1 + z1 * n2,
-                           x2 * e10 + y2 * e11 + z2 * e12, x2 * e20 + y2 * e21 + z2 * e22, x2 * n0 + y2 * n1 + z2 * n2,
-                           sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
-                    status = STATUS_OVERFLOW
-            vol = 0.0
-            mu = 0.0
-            mv = 0.0
-            mz = 0.0
-            ncell = 0
-            for i in range(grid_n):
-                pu = gu + (i + 0.5) * du
-                for j in range(grid_n):
-                    cell = i * grid_n + j
-                    m = hit_cnt[cell]
-                    if m < 2:
-                        continue
-                    # insertion sort by z
-                    for a in range(1, m):
-                        zk = hit_z[cell, a]
-                        sk = hit_s[cell, a]
-                        mk = hit_m[cell, a]
-                        b = a - 1
-                        while b >= 0 and hit_z[cell, b] > zk:
-                            hit_z[cell, b + 1] = hit_z[cell, b]
-                            hit_s[cell, b + 1] = hit_s[cell, b]
-                            hit_m[cell, b + 1] = hit_m[cell, b]
-                            b -= 1
-                        hit_z[cell, b + 1] = zk
-                        hit_s[cell, b + 1] = sk
-                        hit_m[cell, b + 1] = mk
-                    first_a = 0
-                    first_b = 0
-                    for a in range(m):
-                        if hit_m[cell, a] == 0 and first_a == 0:
-                            first_a = hit_s[cell, a]
-                        if hit_m[cell, a] == 1 and first_b == 0:
-                            first_b = hit_s[cell, a]
-                    if first_a == 0 or first_b == 0:
-                        continue
-                    in_a = first_a > 0   # first crossing is an exit: the column starts inside
-                    in_b = first_b > 0
-                    zp = hit_z[cell, 0]
-                    length = 0.0
-                    zmom = 0.0
-                    for a in range(m):
-                        z = hit_z[cell, a]
-                        if in_a and in_b:
-                            length += z - zp
-                            zmom += 0.5 * (z * z - zp * zp)
-                        if hit_m[cell, a] == 0:
-                            in_a = hit_s[cell, a] < 0
-                        else:
-                            in_b = hit_s[cell, a] < 0
-                        zp = z
-                    if length > 0.0:
-                        pv = gv + (j + 0.5) * dv
-                        vol += length
-                        mu += pu * length
-                        mv += pv * length
-                        mz += zmom
-                        ncell += 1
+            vol, c, n, area, overflow = _column_moments(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB, stateA,
+                                                        stateB, xpt, xpt_pair, nx, item_piece, grid_n,
+                                                        hit_cnt, hit_z, hit_s, hit_m)
+            if overflow:
+                status = STATUS_OVERFLOW
             if vol <= 0.0:
                 continue
-            cu = mu / vol
-            cv = mv / vol
-            cz = mz / vol
-            vol *= du * dv
-            c = cu * e1 + cv * e2 + cz * n
-            area = ncell * du * dv
         # --- 5. closest points on each surface to the centroid. A triangle lies within
         # tri_r of its first corner, so one whose corner is farther than the nearest
         # corner's triangle's distance + tri_r cannot be nearer: skipped, the rest are
@@ -1991,58 +2070,8 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         p2 = c.copy()
         m1 = np.zeros(3)   # interpolated outward vertex normal at p1 (A) and p2 (B)
         m2 = np.zeros(3)
-        cx, cy, cz = c[0], c[1], c[2]
         ftri[:] = -1
-        for side in range(2):
-            V = vA if side == 0 else vb
-            F = fA if side == 0 else fB
-            TR = trA if side == 0 else trB
-            seed = -1
-            dmin = 1e300
-            lo = seg[2 * pc + side]
-            hi = seg[2 * pc + side + 1]
-            for it in range(lo, hi):
-                i0 = F[loc_tri[it], 0]
-                d = (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2
-                if d < dmin:
-                    dmin = d
-                    seed = it
-            if seed < 0:
-                continue
-            tri = loc_tri[seed]
-            i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
-            wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1], V[i1, 2],
-                                       V[i2, 0], V[i2, 1], V[i2, 2])
-            reach = math.sqrt((wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0] - cx) ** 2 +
-                              (wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1] - cy) ** 2 +
-                              (wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2] - cz) ** 2) * (1.0 + 1e-12) + 1e-12
-            best = 1e300
-            for it in range(lo, hi):
-                tri = loc_tri[it]
-                i0, i1, i2 = F[tri, 0], F[tri, 1], F[tri, 2]
-                lim = reach + TR[tri]
-                if (V[i0, 0] - cx) ** 2 + (V[i0, 1] - cy) ** 2 + (V[i0, 2] - cz) ** 2 > lim * lim:
-                    continue
-                wa, wb, wc = _closest_bary(cx, cy, cz, V[i0, 0], V[i0, 1], V[i0, 2], V[i1, 0], V[i1, 1],
-                                           V[i1, 2], V[i2, 0], V[i2, 1], V[i2, 2])
-                qx = wa * V[i0, 0] + wb * V[i1, 0] + wc * V[i2, 0]
-                qy = wa * V[i0, 1] + wb * V[i1, 1] + wc * V[i2, 1]
-                qz = wa * V[i0, 2] + wb * V[i1, 2] + wc * V[i2, 2]
-                d = (qx - cx) ** 2 + (qy - cy) ** 2 + (qz - cz) ** 2
-                if d < best:
-                    best = d
-                    ftri[side] = tri
-                    fw[side, 0], fw[side, 1], fw[side, 2] = wa, wb, wc
-                    if side == 0:
-                        p1[0], p1[1], p1[2] = qx, qy, qz
-                        for k in range(3):
-                            m1[k] = wa * vnA[i0, k] + wb * vnA[i1, k] + wc * vnA[i2, k]
-                    else:
-                        p2[0], p2[1], p2[2] = qx, qy, qz
-                        for k in range(3):
-                            m2[k] = R[k, 0] * (wa * vnB[i0, 0] + wb * vnB[i1, 0] + wc * vnB[i2, 0]) + \
-                                R[k, 1] * (wa * vnB[i0, 1] + wb * vnB[i1, 1] + wc * vnB[i2, 1]) + \
-                                R[k, 2] * (wa * vnB[i0, 2] + wb * vnB[i1, 2] + wc * vnB[i2, 2])
+        _closest_points(c, pc, seg, loc_tri, vA, fA, trA, vnA, vb, fB, trB, vnB, R, p1, p2, m1, m2, ftri, fw)
         dvec = p2 - p1
         x = math.sqrt(dvec @ dvec)
         nc = n
