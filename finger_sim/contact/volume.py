@@ -1751,11 +1751,15 @@ def _closest_points(c, pc, seg, loc_tri, vA, fA, trA, vnA, vb, fB, trB, vnB, R, 
                             R[k, 2] * (wa * vnB[i0, 2] + wb * vnB[i1, 2] + wc * vnB[i2, 2])
 
 
-@njit(cache=True)
+_NO_DERIVATIVES = np.zeros((0, DERIV_COLS))
+
+
 def overlap_pieces(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta):
-    """`overlap_with_derivatives` without the derivatives (the arguments are documented there)."""
-    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta,
-                                    np.zeros((0, DERIV_COLS)))
+    """`overlap_with_derivatives` without the derivatives (the arguments are documented there).
+    Plain Python, for Python callers (kernels call overlap_with_derivatives): numba optimizes
+    a kernel again with all it calls linked in, ~8 s more of a first run's compile for a
+    jitted wrapper."""
+    return overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves, meta, _NO_DERIVATIVES)
 
 
 @njit(cache=True)
