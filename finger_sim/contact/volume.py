@@ -1341,23 +1341,24 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
     return accA, accB
 
 
+@njit(cache=True, inline="always")
+def _local_corners(tri, mesh, vA, fA, vb, fB):
+    """(vertices, i0, i1, i2) of local triangle `tri` of mesh 0 (A) or 1 (B, in A's frame)."""
+    if mesh == 0:
+        return vA, fA[tri, 0], fA[tri, 1], fA[tri, 2]
+    return vb, fB[tri, 0], fB[tri, 1], fB[tri, 2]
+
+
 @njit(cache=True)
 def _piece_normal(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB):
     """Twice the area-weighted normal of piece pc's local triangles, B's minus A's: the
-    direction the columns of `overlap_pieces` run along."""
+    direction the columns of `_column_moments` run along."""
     nrm = np.zeros(3)
     for it in range(nloc):
         if piece[it] != pc:
             continue
-        tri = loc_tri[it]
-        if loc_mesh[it] == 0:
-            V = vA
-            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
-            w = -1.0
-        else:
-            V = vb
-            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
-            w = 1.0
+        V, i0, i1, i2 = _local_corners(loc_tri[it], loc_mesh[it], vA, fA, vb, fB)
+        w = -1.0 if loc_mesh[it] == 0 else 1.0
         ux, uy, uz = V[i1, 0] - V[i0, 0], V[i1, 1] - V[i0, 1], V[i1, 2] - V[i0, 2]
         wx, wy, wz = V[i2, 0] - V[i0, 0], V[i2, 1] - V[i0, 1], V[i2, 2] - V[i0, 2]
         nrm[0] += w * (uy * wz - uz * wy)
@@ -1603,15 +1604,8 @@ def _column_moments(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB, stateA, 
     for it in range(nloc):
         if piece[it] != pc:
             continue
-        tri = loc_tri[it]
-        if loc_mesh[it] == 0:
-            V = vA
-            i0, i1, i2 = fA[tri, 0], fA[tri, 1], fA[tri, 2]
-            mid = 0
-        else:
-            V = vb
-            i0, i1, i2 = fB[tri, 0], fB[tri, 1], fB[tri, 2]
-            mid = 1
+        mid = loc_mesh[it]
+        V, i0, i1, i2 = _local_corners(loc_tri[it], mid, vA, fA, vb, fB)
         x0, y0, z0 = V[i0, 0], V[i0, 1], V[i0, 2]
         x1, y1, z1 = V[i1, 0], V[i1, 1], V[i1, 2]
         x2, y2, z2 = V[i2, 0], V[i2, 1], V[i2, 2]
@@ -1697,7 +1691,10 @@ def _closest_points(c, pc, seg, loc_tri, vA, fA, trA, vnA, vb, fB, trB, vnB, R, 
     """Points of A's and B's surfaces nearest to c among piece `pc`'s local triangles
     (seg: each piece's run of them per side) into p1, p2, with the interpolated outward
     vertex normals there (m1, m2; B's turned into A's frame by R), each one's triangle
-    (ftri) and barycentric weights (fw). A side with no local triangle keeps its inputs."""
+    (ftri) and barycentric weights (fw). A side with no local triangle keeps its inputs.
+    A triangle lies within tri_r of its first corner, so one whose corner is farther than the
+    nearest corner's triangle's distance + tri_r cannot be nearer: skipped, the rest are
+    searched in order (the same first nearest triangle as a search of all of them)."""
     cx, cy, cz = c[0], c[1], c[2]
     for side in range(2):
         V = vA if side == 0 else vb
@@ -2066,10 +2063,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
                 status = STATUS_OVERFLOW
             if vol <= 0.0:
                 continue
-        # --- 5. closest points on each surface to the centroid. A triangle lies within
-        # tri_r of its first corner, so one whose corner is farther than the nearest
-        # corner's triangle's distance + tri_r cannot be nearer: skipped, the rest are
-        # searched in order (the same first nearest triangle as a search of all of them)
+        # --- 5. closest points on each surface to the centroid
         p1 = c.copy()
         p2 = c.copy()
         m1 = np.zeros(3)   # interpolated outward vertex normal at p1 (A) and p2 (B)
