@@ -29,7 +29,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 sys.path.insert(0, str(ROOT / "benchmarks"))
 from _timing import run_flexion, warm_finger  # noqa: E402
-from finger_sim.contact.volume import CACHE_RING  # noqa: E402
+from finger_sim.contact.layout import CACHE_RING  # noqa: E402
 
 
 def main():

@@ -1,6 +1,6 @@
 """The overlap kernel alone, on the exact sequence of pair calls of a default flexion.
 
-    python benchmarks/pair_replay.py [--calls FILE] [--against KERNEL.py] [--reps N]
+    python benchmarks/pair_replay.py [--calls FILE] [--against REV|DIR|KERNEL.py] [--reps N]
 
 A flexion's wall time on this VM moves by +-20 % from run to run, more than most kernel
 changes. This records every contact-pair call of one default flexion (the pair, B's pose in
@@ -12,9 +12,10 @@ are reused exactly as in the run. Printed per pair: microseconds per call that r
 cache (`build`) and per call that reused it (`use`), triangle pairs tested per reused call,
 and the replay's total (best of --reps). --margin: replay with another cache margin (the
 results are the same; only the cost changes).
---against: another version of volume.py (`git show REV:finger_sim/contact/volume.py > old.py`),
-replayed alternately with the package's; reports how many calls give results that are not bit-equal
-(0 means the flexion takes the same path), the largest difference, and both totals.
+--against: another version of the kernel (a git revision such as HEAD~, a copy of
+finger_sim/contact, or an old single-file volume.py; `load_kernel`), replayed alternately
+with the package's; reports how many calls give results that are not bit-equal (0 means
+the flexion takes the same path), the largest difference, and both totals.
 """
 from __future__ import annotations
 
@@ -96,15 +97,46 @@ def replay(mod, pairs, normal, data, keep=False, ndiag=8, each=None):
     return sec, cnt, tested / np.maximum(cnt[:, 1], 1), res
 
 
-def load_kernel(path):
-    """Another version of volume.py as a module (relative import made absolute; numba's
-    on-disk cache off: it cannot locate a module loaded from a path)."""
+def load_kernel(source, replace=None):
+    """Another version of the overlap kernel, as a module with its own compiled functions
+    (numba's on-disk cache off: it cannot locate modules loaded like this).
+    source: a git revision (its finger_sim/contact, from `git archive`), a folder holding a
+    copy of finger_sim/contact, or one volume.py of the revisions that kept the whole kernel
+    in that file. The folder's modules become a package of their own (imports from the rest
+    of finger_sim stay with this checkout's); replace: {file name: text} swaps files in it."""
+    import importlib
+    import io
+    import shutil
+    import subprocess
+    import tarfile
     import types
-    src = Path(path).read_text().replace("from .geometry import", "from finger_sim.contact.geometry import")
-    mod = types.ModuleType("kernel_under_test")
-    mod.__file__ = str(path)
-    exec(compile(src.replace("cache=True", "cache=False"), str(path), "exec"), mod.__dict__)
-    return mod
+    import uuid
+    src = Path(source)
+    if src.is_file():
+        text = src.read_text().replace("from .geometry import", "from finger_sim.contact.geometry import")
+        mod = types.ModuleType("kernel_under_test")
+        mod.__file__ = str(src)
+        exec(compile(text.replace("cache=True", "cache=False"), str(src), "exec"), mod.__dict__)
+        return mod
+    root = Path(tempfile.mkdtemp(prefix="kernel_under_test_"))
+    name = f"kernel_under_test_{uuid.uuid4().hex[:8]}"
+    pkg = root / name
+    if src.is_dir():
+        shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
+    else:                               # a revision
+        tar = subprocess.run(["git", "-C", str(ROOT), "archive", str(source), "finger_sim/contact"],
+                             check=True, capture_output=True).stdout
+        tmp = root / "archive"
+        with tarfile.open(fileobj=io.BytesIO(tar)) as tf:
+            tf.extractall(tmp)
+        shutil.move(str(tmp / "finger_sim" / "contact"), str(pkg))
+    for f, text in (replace or {}).items():
+        (pkg / f).write_text(text)
+    for f in pkg.glob("*.py"):
+        text = f.read_text().replace("cache=True", "cache=False").replace("from ..", "from finger_sim.")
+        f.write_text(text)
+    sys.path.insert(0, str(root))
+    return importlib.import_module(f"{name}.volume")
 
 
 def load_calls(path, margin=None):

@@ -3,8 +3,8 @@ default flexion (pair_replay.py's file, recorded first when missing).
 
     python benchmarks/pair_stages.py [--calls FILE] [--margin MM] [--reps N]
 
-A copy of contact/volume.py gets a cycle counter (LLVM readcyclecounter, the TSC) read at
-each stage boundary of `overlap_with_derivatives`: the tree descent with the exact edge
+A copy of finger_sim/contact whose volume.py reads a cycle counter (LLVM readcyclecounter,
+the TSC) at each stage boundary of `overlap_with_derivatives`: the tree descent with the exact edge
 tests, the crossing sort and inside flood, the pieces (union-find), the local triangles, the
 volume moments, and the closest points with the derivatives. Printed per pair, for calls that
 re-descended (`build`) and calls that reused the recorded triangle pairs (`use`): wall
@@ -58,7 +58,7 @@ MARKS = [
 
 def instrumented(src):
     """volume.py's text with the stage counters added (diag needs 14 slots)."""
-    src = src.replace("from .geometry import SCRATCH_FIELDS\n", "from .geometry import SCRATCH_FIELDS\n" + CLOCK, 1)
+    src = src.replace("from numba import njit\n", "from numba import njit\n" + CLOCK, 1)
     for k, (mark, slot) in enumerate(MARKS):
         if src.count(mark) != 1:
             raise SystemExit(f"pair_stages: volume.py no longer has exactly one {mark.strip()!r}")
@@ -75,9 +75,8 @@ def main():
     ap.add_argument("--reps", type=int, default=3)
     args = ap.parse_args()
     data = pair_replay.load_calls(args.calls, args.margin)
-    copy = Path(tempfile.mkdtemp(prefix="pair_stages_")) / "volume_stages.py"
-    copy.write_text(instrumented((ROOT / "finger_sim/contact/volume.py").read_text()))
-    mod = pair_replay.load_kernel(copy)
+    mod = pair_replay.load_kernel(ROOT / "finger_sim/contact",
+                                  {"volume.py": instrumented((ROOT / "finger_sim/contact/volume.py").read_text())})
     m, pairs, normal = pair_replay.finger_pairs()
     npair = len(pairs)
 

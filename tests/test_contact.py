@@ -208,8 +208,9 @@ def test_cache_gaps_are_lower_bounds_at_their_reference_poses_and_spare_tests():
     gaps against the motion since the recording would."""
     import fcl
     from finger_sim.compile import primitive_mesh
-    from finger_sim.contact.volume import (CACHE_RING, MAX_PIECES, PIECE_COLS, SHIFT_X, SHIFT_Y, SHIFT_Z,
-                                           _cache_mode, new_leaf_cache, overlap_pieces)
+    from finger_sim.contact.descent_cache import _cache_mode
+    from finger_sim.contact.layout import CACHE_RING, SHIFT_X, SHIFT_Y, SHIFT_Z
+    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
     from scipy.spatial.transform import Rotation
     ball = ContactMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=3, radius=5.0))
     sock = ContactMesh.from_trimesh(primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3,
@@ -316,7 +317,8 @@ def test_cache_motion_bound_is_the_largest_motion_where_both_meshes_can_be():
     socket vertex in those boxes), and of a point in the box of B's recorded triangles (B's
     frame; the patch). The filter takes the smaller: at least every recorded vertex's motion."""
     from finger_sim.compile import primitive_mesh
-    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, _cache_mode, new_leaf_cache, overlap_pieces
+    from finger_sim.contact.descent_cache import _cache_mode
+    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
     from scipy.spatial.transform import Rotation
     sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 3})
     ball = trimesh.creation.icosphere(subdivisions=3, radius=5.0)
@@ -406,12 +408,12 @@ def test_column_grid_converges_to_the_exact_overlap():
 
 
 def test_edge_key_groups_and_table_find_what_a_stable_sort_finds():
-    """The contact kernel's grouping of edge keys (volume._group_keys) against a stable
+    """The contact kernel's grouping of edge keys (keys._group_keys) against a stable
     np.argsort: keys of both signs (A's edges >= 0, B's < 0), repeats and absent keys. Each
     group is the sorted run of that key (same indices, same order), the groups follow their
     keys' first occurrence, and the hashed lookup gives the index of a key's first occurrence
     in the grouped keys, -1 for an absent key."""
-    from finger_sim.contact.volume import _group_keys, _key_first
+    from finger_sim.contact.keys import _group_keys, _key_first
     rng = np.random.default_rng(3)
     for n in (0, 1, 5, 200, 3000):
         keys = np.concatenate([rng.integers(-10**10, 10**10, n), rng.integers(-50, 50, n // 3)])
@@ -432,9 +434,9 @@ def test_edge_key_groups_and_table_find_what_a_stable_sort_finds():
 
 
 def test_radix_sorted_keys_match_numpy_sort():
-    """The contact kernel's key sort (volume._sorted_keys) returns np.sort's result: random,
+    """The contact kernel's key sort (keys._sorted_keys) returns np.sort's result: random,
     nearly sorted and repeated keys, short and long, up to keys of 2^40."""
-    from finger_sim.contact.volume import _sorted_keys
+    from finger_sim.contact.keys import _sorted_keys
     rng = np.random.default_rng(7)
     for n, top in ((10, 100), (63, 5000), (64, 5000), (3000, 320000), (5000, 2 ** 40)):
         keys = rng.integers(0, top, n).astype(np.int64)
@@ -515,7 +517,7 @@ def test_edge_keys_sort_as_the_index_products_and_decode_with_shifts():
     """The packed edge keys ((lo << bits) | hi, B's negated) order any set of edges as the
     keys lo * n + hi (B's negated) do, so the kernel's sorts keep their order; and lo, hi
     come back with a shift and a mask."""
-    from finger_sim.contact.volume import _edge_ends, _edge_key, index_bits
+    from finger_sim.contact.keys import _edge_ends, _edge_key, index_bits
     rng = np.random.default_rng(3)
     for n in (3, 1000, 1024, 1025, 40961):
         bits = index_bits(n)
@@ -540,7 +542,8 @@ def test_closest_point_feature_maps_are_the_derivatives_of_the_closest_point(q):
     """_feature_maps gives how the closest point P = sum w v on a triangle, and its weights w,
     move with the query point: checked against central differences of _closest_bary on the
     face, on an edge and at a corner (where P does not move)."""
-    from finger_sim.contact.volume import _closest_bary, _feature_maps
+    from finger_sim.contact.derivative import _feature_maps
+    from finger_sim.contact.predicates import _closest_bary
     V = np.array([[0.0, 0.0, 0.0], [1.0, 0.1, 0.05], [0.2, 0.9, -0.1]])
     F = np.array([[0, 1, 2]], np.int64)
 
@@ -567,7 +570,7 @@ def test_closest_point_feature_maps_refuse_a_degenerate_triangle():
     """A zero-area facet (three collinear corners, as a scan may hold) has no tangent plane:
     _feature_maps says so (ok False: the stiffness falls back to differences) instead of
     dividing by zero."""
-    from finger_sim.contact.volume import _feature_maps
+    from finger_sim.contact.derivative import _feature_maps
     V = np.array([[0.0, 0.0, 0.0], [0.5, 0.25, 0.1], [1.0, 0.5, 0.2]])
     F = np.array([[0, 1, 2]], np.int64)
     assert not _feature_maps(np.array([0.3, 0.4, 0.3]), V, F, 0)[2]

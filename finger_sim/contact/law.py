@@ -18,8 +18,6 @@ import math
 import numpy as np
 from numba import njit
 
-# numba's cache of pair_contact is keyed on this file only: edit this line when volume.py
-# or geometry.unpack_mesh changes so stale caches recompile (volume.py rev: watertight crossings, generic shift, overflow stop, Moller rejection, patch-box cache filter, per-pair gap references, gap early exit, packed meshes, pose derivatives, 39)
 from ..quat import skew
 from .geometry import unpack_mesh
 from .volume import DERIV_COLS, MAX_PIECES, PIECE_COLS, overlap_with_derivatives
@@ -133,7 +131,7 @@ def _to_world(rows, R1, RT):
 def pair_stiffness(jac, raw, draw, npc, R1, x1, x2, K, e):
     """jac (12, 6) <- dW/d(a, theta) of the static loads W = (f1, tau1, f2, tau2) of a pair's
     pieces (raw, body 1's frame) against a twist of body 2 about its COM x2 (world), from
-    each piece's derivatives (draw: volume._piece_derivative). Per piece F = K x^e along n,
+    each piece's derivatives (draw: derivative._piece_derivative). Per piece F = K x^e along n,
     +F n at P1 on body 1, -F n at P2 on body 2:
         dFv = n dF + F dn,                     dF = K e x^(e - 1) dx
         dtau1 = dP1 x Fv + r1 x dFv,           r1 = P1 - x1

@@ -1,0 +1,89 @@
+"""Step 2 of the overlap kernel: which vertices of each mesh lie inside the other solid,
+from the edge crossings (their first and last crossing) flooded over the mesh adjacency."""
+from __future__ import annotations
+
+from numba import njit
+
+from .keys import _edge_ends, _group_keys
+
+
+@njit(cache=True)
+def _rest(state, seeds, nseed, inside):
+    """Back to the resting state 0: the classified edge ends and the flooded vertices."""
+    for k in range(nseed):
+        state[seeds[k]] = 0
+    for k in range(inside.shape[0]):
+        state[inside[k]] = 0
+
+
+@njit(cache=True)
+def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, seedB):
+    """Inside/outside of edge ends from the first and last crossing along each edge.
+
+    An edge may cross the other surface more than once (a long edge over a small
+    bump); its ends are classified by the crossing nearest to each of them.
+    Every classified vertex goes to seedA / seedB (with repeats), so nothing later
+    has to scan all vertices. Returns (order, table) of `_group_keys(cr_key)`, n seeds A,
+    n seeds B.
+    """
+    order, table = _group_keys(cr_key)
+    n = order.shape[0]
+    nsa = 0
+    nsb = 0
+    i = 0
+    while i < n:
+        key = cr_key[order[i]]
+        j = i
+        kmin = order[i]
+        kmax = order[i]
+        while j < n and cr_key[order[j]] == key:
+            k = order[j]
+            if cr_s[k] < cr_s[kmin]:
+                kmin = k
+            if cr_s[k] > cr_s[kmax]:
+                kmax = k
+            j += 1
+        if key >= 0:
+            lo, hi = _edge_ends(key, bitsA)
+            st = stateA
+            seedA[nsa] = lo
+            seedA[nsa + 1] = hi
+            nsa += 2
+        else:
+            lo, hi = _edge_ends(key, bitsB)
+            st = stateB
+            seedB[nsb] = lo
+            seedB[nsb + 1] = hi
+            nsb += 2
+        st[lo] = 1 if cr_exit[kmin] == 1 else 2
+        st[hi] = 2 if cr_exit[kmax] == 1 else 1
+        i = j
+    return order, table, nsa, nsb
+
+
+@njit(cache=True)
+def _flood_inside(state, vv_adr, vv_idx, limit, seeds, nseed, queue):
+    """Spread state 1 (inside) from the seeds to unknown (0) neighbours. The inside
+    vertices end up in queue[:count]. Returns count, or -1 past limit."""
+    nq = 0
+    for s in range(nseed):
+        i = seeds[s]
+        if state[i] == 1:
+            state[i] = 3          # queued once, however often it was seeded
+            queue[nq] = i
+            nq += 1
+    for s in range(nq):
+        state[queue[s]] = 1
+    head = 0
+    while head < nq:
+        v = queue[head]
+        head += 1
+        for k in range(vv_adr[v], vv_adr[v + 1]):
+            w = vv_idx[k]
+            if state[w] == 0:
+                state[w] = 1
+                if nq >= limit:
+                    return -1
+                queue[nq] = w
+                nq += 1
+    return nq
