@@ -407,6 +407,41 @@ def test_column_grid_converges_to_the_exact_overlap():
     assert err[2] < err[0] and err[2] < 2e-3 and err[1] < 1e-2
 
 
+def test_a_column_past_its_crossing_capacity_reports_an_overflow():
+    """A rack (a spine with eight thin shelves) stood in a box's top face: one overlap piece,
+    whose columns along its normal (z) cross 16 shelf faces, more than a column keeps
+    (MAX_HITS). The exact volume is the rack's below the face (manifold3d's volume less the
+    spine above it); the column grid cannot hold the crossings and must say so (status
+    overflow) rather than return a volume from the crossings it kept."""
+    import manifold3d as m3
+    from finger_sim.contact.layout import MAX_HITS, STATUS_OK, STATUS_OVERFLOW
+    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
+
+    def box(lo, hi):
+        return m3.Manifold.cube(tuple(np.subtract(hi, lo))).translate(tuple(lo))
+
+    rack = box((-0.3, -1.0, -3.2), (0.3, 1.0, 2.0))
+    for k in range(8):
+        z = -0.35 - 0.35 * k
+        rack = rack + box((-0.3, -1.0, z - 0.1), (5.0, 1.0, z))
+    assert 16 > MAX_HITS
+    mesh = rack.to_mesh()
+    B = ContactMesh.from_trimesh(trimesh.Trimesh(mesh.vert_properties[:, :3], mesh.tri_verts))
+    A = trimesh.creation.box(extents=(20.0, 20.0, 10.0))
+    A.apply_translation((0.3, 0.2, -5.0))                       # top face at z = 0
+    A = ContactMesh.from_trimesh(A)
+    out = np.zeros((MAX_PIECES, PIECE_COLS))
+    diag = np.zeros(8, np.int64)
+    n, status = overlap_pieces(A.arrays(), B.arrays(), np.eye(3), np.zeros(3), 0, out, diag, 0,
+                               *new_leaf_cache())
+    assert (n, status) == (1, STATUS_OK)
+    # (the mesh's vertices come as float32: 1e-7 of the exact volume)
+    assert out[0, 0] == pytest.approx(rack.volume() - 0.6 * 2.0 * 2.0, rel=1e-6)
+    n, status = overlap_pieces(A.arrays(), B.arrays(), np.eye(3), np.zeros(3), 16, out, diag, 0,
+                               *new_leaf_cache())
+    assert status == STATUS_OVERFLOW
+
+
 def test_edge_key_groups_and_table_find_what_a_stable_sort_finds():
     """The contact kernel's grouping of edge keys (keys._group_keys) against a stable
     np.argsort: keys of both signs (A's edges >= 0, B's < 0), repeats and absent keys. Each

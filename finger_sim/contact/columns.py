@@ -8,8 +8,6 @@ import math
 import numpy as np
 from numba import njit
 
-from .layout import STATUS_OVERFLOW
-
 
 @njit(cache=True, inline="always")
 def _local_corners(tri, mesh, vA, fA, vb, fB):
@@ -212,7 +210,7 @@ def _column_moments(pc, piece, loc_tri, loc_mesh, nloc, vA, fA, vb, fB, stateA, 
                    x1 * e10 + y1 * e11 + z1 * e12, x1 * e20 + y1 * e21 + z1 * e22, x1 * n0 + y1 * n1 + z1 * n2,
                    x2 * e10 + y2 * e11 + z2 * e12, x2 * e20 + y2 * e21 + z2 * e22, x2 * n0 + y2 * n1 + z2 * n2,
                    sense, mid, gu, gv, du, dv, grid_n, hit_cnt, hit_z, hit_s, hit_m):
-            status = STATUS_OVERFLOW
+            overflow = True        # a column met more surfaces than it keeps (MAX_HITS)
     vol = 0.0
     mu = 0.0
     mv = 0.0
