@@ -98,12 +98,16 @@ def replay(mod, pairs, normal, data, keep=False, ndiag=8, each=None):
 
 
 def load_kernel(source, replace=None):
-    """Another version of the overlap kernel, as a module with its own compiled functions
-    (numba's on-disk cache off: it cannot locate modules loaded like this).
+    """Another version of the overlap kernel, as a module with its own compiled functions.
     source: a git revision (its finger_sim/contact, from `git archive`), a folder holding a
     copy of finger_sim/contact, or one volume.py of the revisions that kept the whole kernel
-    in that file. The folder's modules become a package of their own (imports from the rest
-    of finger_sim stay with this checkout's); replace: {file name: text} swaps files in it."""
+    in that file (bound to this checkout's contact/geometry.py). A folder's or revision's
+    modules become a package of their own, geometry.py included, while the meshes fed to it
+    come from this checkout's: fine while the two agree on the mesh fields and scratch slots
+    (MESH_FIELDS, SCRATCH_FIELDS). Imports from the rest of finger_sim stay with this
+    checkout's. replace: {file name: text} swaps files in a folder's or revision's copy.
+    numba's on-disk cache is off for the copy (its kernels would land in finger_sim's own
+    cache folder, named by this checkout's source)."""
     import importlib
     import io
     import shutil
@@ -113,6 +117,8 @@ def load_kernel(source, replace=None):
     import uuid
     src = Path(source)
     if src.is_file():
+        if replace:
+            raise ValueError(f"load_kernel: replace applies to a folder or a revision, not to {src}")
         text = src.read_text().replace("from .geometry import", "from finger_sim.contact.geometry import")
         mod = types.ModuleType("kernel_under_test")
         mod.__file__ = str(src)
@@ -124,8 +130,12 @@ def load_kernel(source, replace=None):
     if src.is_dir():
         shutil.copytree(src, pkg, ignore=shutil.ignore_patterns("__pycache__"))
     else:                               # a revision
-        tar = subprocess.run(["git", "-C", str(ROOT), "archive", str(source), "finger_sim/contact"],
-                             check=True, capture_output=True).stdout
+        got = subprocess.run(["git", "-C", str(ROOT), "archive", str(source), "finger_sim/contact"],
+                             capture_output=True)
+        if got.returncode != 0:
+            raise SystemExit(f"load_kernel: {source!r} is neither a file, a folder nor a revision with "
+                             f"finger_sim/contact ({got.stderr.decode().strip()})")
+        tar = got.stdout
         tmp = root / "archive"
         with tarfile.open(fileobj=io.BytesIO(tar)) as tf:
             tf.extractall(tmp)

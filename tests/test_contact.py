@@ -577,8 +577,8 @@ def test_closest_point_feature_maps_are_the_derivatives_of_the_closest_point(q):
     """_feature_maps gives how the closest point P = sum w v on a triangle, and its weights w,
     move with the query point: checked against central differences of _closest_bary on the
     face, on an edge and at a corner (where P does not move)."""
+    from finger_sim.contact.closest import _closest_bary
     from finger_sim.contact.derivative import _feature_maps
-    from finger_sim.contact.predicates import _closest_bary
     V = np.array([[0.0, 0.0, 0.0], [1.0, 0.1, 0.05], [0.2, 0.9, -0.1]])
     F = np.array([[0, 1, 2]], np.int64)
 

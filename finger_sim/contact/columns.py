@@ -42,7 +42,8 @@ def _raster(u0, v0, z0, u1, v1, z1, u2, v2, z2, sense, mesh_id,
     Each row visits only the cells of its span (the edge functions are linear along the row,
     widened by one cell for rounding), not the whole bounding box: a large triangle over
     a small patch grid costs its covered cells. Only the two cells at each end of a span take
-    the exact edge tests; z comes from the triangle's plane."""
+    the exact edge tests; z comes from the triangle's plane. Returns 1 if a column it
+    reached already held MAX_HITS crossings (that crossing is dropped), else 0."""
     area = (u1 - u0) * (v2 - v0) - (u2 - u0) * (v1 - v0)
     if area == 0.0:
         return 0

@@ -53,8 +53,8 @@ def _feature_maps(w, V, F, tri):
     elif nz == 2:
         ia = 0 if w[0] != 0.0 else 1
         ib = 2 if w[2] != 0.0 else 1
-        va, vb = F[tri, ia], F[tri, ib]
-        e = np.array([V[vb, 0] - V[va, 0], V[vb, 1] - V[va, 1], V[vb, 2] - V[va, 2]])
+        ja, jb = F[tri, ia], F[tri, ib]
+        e = np.array([V[jb, 0] - V[ja, 0], V[jb, 1] - V[ja, 1], V[jb, 2] - V[ja, 2]])
         L2 = e @ e
         if not L2 > 0.0:
             return Pm, Wm, False

@@ -15,7 +15,7 @@ from .predicates import _edge_side, _gap_nm, _obb_disjoint, _tri_box, _triangle_
 @njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
              cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, ref_nm, slot):
-    """Step 1 of `overlap_pieces`: simultaneous OBB-tree descent and the exact
+    """Step 1 of the overlap kernel: simultaneous OBB-tree descent and the exact
     edge-crossing tests of the triangle pairs in overlapping leaves. Fills the pair,
     crossing-point and edge-crossing buffers (capacity `cap` = their length).
     mode CACHE_OFF: the plain descent. CACHE_BUILD: the descent with B's boxes grown by

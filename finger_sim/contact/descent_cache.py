@@ -1,6 +1,7 @@
-"""The descent cache of one mesh pair: when the recorded triangle pairs still cover every
-touching one (a rigorous bound on how far B has moved), which of them to test, and the
-recording itself."""
+"""The descent cache of one mesh pair: whether the triangle pairs `descent._descend` recorded
+still cover every touching one (a rigorous bound on how far B has moved since), the motion
+bounds per reference pose by which `_descend` skips the ones that cannot touch, and the
+recording's pose and box (`_cache_store`)."""
 from __future__ import annotations
 
 import math

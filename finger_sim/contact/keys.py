@@ -1,5 +1,7 @@
-"""Integer keys of the overlap kernel: mesh edges packed into one int64, their sort and
-grouping (radix sort, open-addressing hash), and the union-find that joins pieces."""
+"""Integer keys of the overlap kernel and their bookkeeping: mesh edges packed into one
+int64 (A's >= 0, B's < 0) and grouped by an open-addressing hash, non-negative keys (inside
+vertices; (piece, mesh, triangle) of the local triangles) sorted by a radix sort, and the
+union-find that joins items into pieces."""
 from __future__ import annotations
 
 import numpy as np

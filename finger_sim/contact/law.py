@@ -55,7 +55,7 @@ def pair_contact(Ap, Bp, i1, i2, K, e, C, mu, vs, grid_n, normal_mode, dmax, x, 
     """Add the contact loads of one pair into f, tau. Ap, Bp: the meshes' packed forms
     (ContactMesh.packed). pieces_out (MAX_PIECES, PIECE_COLS + 2) receives each piece in
     world coordinates plus its force and x_dot. leaves, meta: the pair's descent cache
-    (volume.new_leaf_cache). jac (12, 6), or no rows: receives dW/d(a, theta), the static
+    (descent_cache.new_leaf_cache). jac (12, 6), or no rows: receives dW/d(a, theta), the static
     loads W = (f1, tau1, f2, tau2) (N, N mm; world) against a twist of body 2 about its COM
     (a mm, theta rad; world), exactly for the faceted geometry (pair_stiffness); its [0, 0]
     is NaN where a piece has no such derivative (use finite differences).

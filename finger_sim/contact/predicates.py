@@ -1,5 +1,7 @@
-"""Exact predicates and distance bounds of triangles and boxes, scalars in and out, for the
-overlap kernel's hot loops (an array view per call costs reference counting there)."""
+"""The tree descent's exact tests and distance bounds of triangles and boxes (OBB overlap,
+edge side, separating-axis gaps) and the nm form the descent cache stores a gap in: scalars
+in and out, for the hot loop of `descent._descend` (an array view per call costs reference
+counting there)."""
 from __future__ import annotations
 
 import math
@@ -174,41 +176,3 @@ def _triangle_gap(ax0, ay0, az0, ax1, ay1, az1, ax2, ay2, az2, bx0, by0, bz0, bx
 def _gap_nm(g):
     """A distance lower bound (mm) as stored: nm, rounded down."""
     return int(min(g, 1000.0) * 1e6)
-
-
-@njit(cache=True, inline="always")
-def _closest_bary(px, py, pz, ax, ay, az, bx, by, bz, cx, cy, cz):
-    """Closest point to p on triangle abc as barycentric weights (wa, wb, wc); no allocation."""
-    abx, aby, abz = bx - ax, by - ay, bz - az
-    acx, acy, acz = cx - ax, cy - ay, cz - az
-    apx, apy, apz = px - ax, py - ay, pz - az
-    d1 = abx * apx + aby * apy + abz * apz
-    d2 = acx * apx + acy * apy + acz * apz
-    if d1 <= 0.0 and d2 <= 0.0:
-        return 1.0, 0.0, 0.0
-    bpx, bpy, bpz = px - bx, py - by, pz - bz
-    d3 = abx * bpx + aby * bpy + abz * bpz
-    d4 = acx * bpx + acy * bpy + acz * bpz
-    if d3 >= 0.0 and d4 <= d3:
-        return 0.0, 1.0, 0.0
-    vc = d1 * d4 - d3 * d2
-    if vc <= 0.0 and d1 >= 0.0 and d3 <= 0.0:
-        v = d1 / (d1 - d3)
-        return 1.0 - v, v, 0.0
-    cpx, cpy, cpz = px - cx, py - cy, pz - cz
-    d5 = abx * cpx + aby * cpy + abz * cpz
-    d6 = acx * cpx + acy * cpy + acz * cpz
-    if d6 >= 0.0 and d5 <= d6:
-        return 0.0, 0.0, 1.0
-    vb = d5 * d2 - d1 * d6
-    if vb <= 0.0 and d2 >= 0.0 and d6 <= 0.0:
-        w = d2 / (d2 - d6)
-        return 1.0 - w, 0.0, w
-    va = d3 * d6 - d5 * d4
-    if va <= 0.0 and (d4 - d3) >= 0.0 and (d5 - d6) >= 0.0:
-        w = (d4 - d3) / ((d4 - d3) + (d5 - d6))
-        return 0.0, 1.0 - w, w
-    den = 1.0 / (va + vb + vc)
-    v = vb * den
-    w = vc * den
-    return 1.0 - v - w, v, w

@@ -24,11 +24,13 @@ x_A = R x_B + t) the kernel `overlap_pieces`:
 Output row per piece (A frame): [V, c(3), P1(3), P2(3), n(3), x, area], n from P1 to
 P2 (the direction that pushes A out of B), x = |P1 P2|.
 
-This module runs the steps in order; each has its own: descent.py (1; descent_cache.py
-decides when the recorded triangle pairs stand in for the descent), inside.py (2), keys.py
-(the edge keys and the union-find of 3), moments.py (4, exact) and columns.py (4, grid),
-closest.py (5), derivative.py (each piece's pose derivative); predicates.py holds the exact
-tests they share and layout.py the output columns, statuses and working-memory slots.
+This module runs the steps in order and does step 3 (the pieces and their local triangles)
+itself. The others have a module each: descent.py (1, with its tests in predicates.py;
+descent_cache.py decides when the recorded triangle pairs stand in for the descent),
+inside.py (2), moments.py (4, exact) and columns.py (4 on a column grid, also the exact
+path's fallback), closest.py (5), derivative.py (each piece's pose derivative). keys.py
+holds the integer keys and the union-find they share, layout.py the output columns,
+statuses and working-memory slots.
 """
 from __future__ import annotations
 
@@ -41,18 +43,16 @@ from .closest import _closest_points
 from .columns import _column_moments
 from .derivative import _piece_derivative
 from .descent import _descend
-from .descent_cache import _cache_mode, _cache_store, _reference_motion
+from .descent_cache import _cache_mode, _cache_store, _reference_motion, new_leaf_cache
 from .inside import _edge_states, _flood_inside, _rest
 from .keys import _edge_ends, _edge_key, _find, _key_first, _sorted_keys, _union, index_bits
 from .layout import (CACHE_BUILD, CACHE_REFS, CACHE_USE, CLOSURE_TOL, DERIV_COLS, FALLBACK_GRID, MAX_HITS,
-    NORMAL_SMOOTH, STATUS_DEEP, STATUS_OVERFLOW, S_CR_EXIT, S_CR_KEY, S_CR_OTHER, S_CR_PAIR, S_CR_S, S_FLAG,
-    S_GEN, S_IDX, S_INS, S_LAST, S_PAIR_A, S_PAIR_B, S_STATE, S_VSTAMP, S_VX, S_XPT, S_XPT_PAIR, SHIFT_X,
-    SHIFT_Y, SHIFT_Z)
+    MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, SHIFT_X, SHIFT_Y, SHIFT_Z, STATUS_DEEP, STATUS_OK,
+    STATUS_OVERFLOW, S_CR_EXIT, S_CR_KEY, S_CR_OTHER, S_CR_PAIR, S_CR_S, S_FLAG, S_GEN, S_IDX, S_INS, S_LAST,
+    S_PAIR_A, S_PAIR_B, S_STATE, S_VSTAMP, S_VX, S_XPT, S_XPT_PAIR)
 from .moments import _exact_moments
-# the kernel's interface: its output layout, statuses and cache come with it
-from .descent_cache import new_leaf_cache
-from .layout import MAX_PIECES, NORMAL_P1P2, PIECE_COLS, STATUS_OK
 
+# the kernel's interface: the output layout, statuses and cache come with it
 __all__ = ["overlap_pieces", "overlap_with_derivatives", "new_leaf_cache", "MAX_PIECES", "PIECE_COLS",
            "DERIV_COLS", "NORMAL_P1P2", "NORMAL_SMOOTH", "STATUS_OK", "STATUS_OVERFLOW", "STATUS_DEEP"]
 
@@ -126,11 +126,11 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         # more crossings than the buffers hold (8 per triangle of the larger mesh): a
         # crossing may then name a pair that was not stored, so stop here, at rest
         return 0, STATUS_OVERFLOW
+    # --- 2. inside regions: edge ends from the crossings, then the flood
     seedA = np.empty(2 * ncr, np.int64)
     seedB = np.empty(2 * ncr, np.int64)
     order, table, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
                                    bitsA, bitsB, seedA, seedB)
-    # --- 2. inside regions
     # guard against a flood that escapes (penetration deeper than the local model):
     # at most half of a mesh can lie inside the other one in a thin overlap
     insA = wA[S_INS]
