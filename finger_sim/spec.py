@@ -180,7 +180,7 @@ def _compose(text: str) -> tuple[dict, list[tuple[str, str, int]]]:
     out: dict = {}
     dups: list = []
     try:
-        node = yaml.compose(text, Loader=yaml.SafeLoader)
+        node = yaml.compose(text, Loader=_CSafeLoader)
     except yaml.YAMLError:
         return out, dups
 
@@ -233,20 +233,41 @@ def _read_text(path: Path) -> str:
                          "expected a YAML text file"])
 
 
+# libyaml's parser where PyYAML has it: ~10x faster than the pure-Python one on the model's
+# files (a finger run reads ~30 kB of YAML; 0.2 s of a run's start). Its error messages are
+# terser ("found character that cannot start any token", without the tab), so a file it
+# rejects is parsed again by the Python parser for the message.
+_CSafeLoader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+
+
 class _Loader(yaml.SafeLoader):
     """SafeLoader that also reads 1e4 and 3.0e4 as numbers (YAML 1.2; PyYAML's 1.1 rules make
     them strings unless the exponent has a sign, a trap for every stiffness in a file)."""
 
 
-_Loader.add_implicit_resolver(
-    "tag:yaml.org,2002:float",
-    re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
-    list("-+0123456789."))
+class _FastLoader(_CSafeLoader):
+    """_Loader's rules on libyaml's parser."""
+
+
+for _L in (_Loader, _FastLoader):
+    _L.add_implicit_resolver(
+        "tag:yaml.org,2002:float",
+        re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$"),
+        list("-+0123456789."))
+
+
+def load_yaml(text: str):
+    """The data of a YAML text by _Loader's rules (libyaml's parser when present); raises
+    yaml.YAMLError on bad YAML (for files a user edits, read_yaml names file and line)."""
+    return yaml.load(text, Loader=_FastLoader)
 
 
 def _parse(text: str, path) -> dict:
     try:
-        data = yaml.load(text, Loader=_Loader)
+        try:
+            data = load_yaml(text)
+        except yaml.YAMLError:
+            data = yaml.load(text, Loader=_Loader)      # the Python parser's message, or its data
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None) or getattr(e, "context_mark", None)
         where = f"{path}:{mark.line + 1}" if mark else str(path)

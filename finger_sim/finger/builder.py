@@ -10,9 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import yaml
-
-from ..spec import SpecError, read_yaml
+from ..spec import SpecError, load_yaml, read_yaml
 
 SIDES = ("ulnar", "radial")
 JOINT_BONES = {"pip": ("pp", "mp", "vp_pip"), "dip": ("mp", "dp", "vp_dip")}
@@ -32,7 +30,7 @@ class Landmarks:
     def __init__(self, mesh_dir: Path, assembly: dict):
         self.points = {}
         for body, entry in assembly["bodies"].items():
-            d = yaml.safe_load((mesh_dir / entry["landmarks"]).read_text())
+            d = load_yaml((mesh_dir / entry["landmarks"]).read_text())
             self.points[body] = {k: [float(x) for x in v] for k, v in d["landmarks"].items()}
 
     def get(self, body: str, name: str, where: str, offset=None):
@@ -66,7 +64,7 @@ def is_finger_params(data) -> bool:
 def _mesh_set(finger: dict, base_dir: Path):
     """(mesh folder, its assembly.yaml, its landmarks) of a finger parameter mapping."""
     mesh_dir = (base_dir / finger.get("meshes", "../meshes")).resolve()
-    assembly = yaml.safe_load((mesh_dir / "assembly.yaml").read_text())
+    assembly = load_yaml((mesh_dir / "assembly.yaml").read_text())
     return mesh_dir, assembly, Landmarks(mesh_dir, assembly)
 
 
