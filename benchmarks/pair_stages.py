@@ -49,7 +49,7 @@ MARKS = [
     ("    t = np.array([t[0] + SHIFT_X, t[1] + SHIFT_Y, t[2] + SHIFT_Z])\n    # working memory", None),
     ("    diag[7] = ntest\n", 8),
     ("        return 0, STATUS_DEEP\n", 9),
-    ("        item_piece[it] = piece_of_root[r]\n", 10),
+    ("    status = STATUS_OVERFLOW if full else status\n", 10),
     ("    diag[6] = nloc\n", 11),
     ("        grid_n = FALLBACK_GRID\n", 12),
     ("    # compact: drop empty pieces\n", 13),

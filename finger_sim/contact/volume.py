@@ -24,13 +24,12 @@ x_A = R x_B + t) the kernel `overlap_pieces`:
 Output row per piece (A frame): [V, c(3), P1(3), P2(3), n(3), x, area], n from P1 to
 P2 (the direction that pushes A out of B), x = |P1 P2|.
 
-This module runs the steps in order and does step 3 (the pieces and their local triangles)
-itself. The others have a module each: descent.py (1, with its tests in predicates.py;
-descent_cache.py decides when the recorded triangle pairs stand in for the descent),
-inside.py (2), moments.py (4, exact) and columns.py (4 on a column grid, also the exact
-path's fallback), closest.py (5), derivative.py (each piece's pose derivative). keys.py
-holds the integer keys and the union-find they share, layout.py the output columns,
-statuses and working-memory slots.
+This module runs the steps in order; each has a module: descent.py (1, with its tests in
+predicates.py; descent_cache.py decides when the recorded triangle pairs stand in for the
+descent), inside.py (2), pieces.py (3, and each piece's local triangles), moments.py (4,
+exact) and columns.py (4 on a column grid, also the exact path's fallback), closest.py (5),
+derivative.py (each piece's pose derivative). keys.py holds the integer keys and the
+union-find they share, layout.py the output columns, statuses and working-memory slots.
 """
 from __future__ import annotations
 
@@ -45,12 +44,13 @@ from .derivative import _piece_derivative
 from .descent import _descend
 from .descent_cache import _cache_mode, _cache_store, _reference_motion, new_leaf_cache
 from .inside import _edge_states, _flood_inside, _rest
-from .keys import _edge_ends, _edge_key, _find, _key_first, _sorted_keys, _union, index_bits
+from .keys import _sorted_keys, index_bits
 from .layout import (CACHE_BUILD, CACHE_REFS, CACHE_USE, CLOSURE_TOL, DERIV_COLS, FALLBACK_GRID, MAX_HITS,
     MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, SHIFT_X, SHIFT_Y, SHIFT_Z, STATUS_DEEP, STATUS_OK,
     STATUS_OVERFLOW, S_CR_EXIT, S_CR_KEY, S_CR_OTHER, S_CR_PAIR, S_CR_S, S_FLAG, S_GEN, S_IDX, S_INS, S_LAST,
     S_PAIR_A, S_PAIR_B, S_STATE, S_VSTAMP, S_VX, S_XPT, S_XPT_PAIR)
 from .moments import _exact_moments
+from .pieces import _join_pieces, _local_triangles
 
 # the kernel's interface: the output layout, statuses and cache come with it
 __all__ = ["overlap_pieces", "overlap_with_derivatives", "new_leaf_cache", "MAX_PIECES", "PIECE_COLS",
@@ -144,155 +144,20 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     # inside vertices in index order: items are numbered as a scan of all vertices would
     insA = _sorted_keys(insA[:diag[4]])
     insB = _sorted_keys(insB[:diag[5]])
-    ninA = insA.shape[0]
-    ninB = insB.shape[0]
-    # --- 3. pieces. Items: crossing triangle pairs, then inside vertices of A, then of B.
-    # Pairs sharing an edge crossing are consecutive on one intersection loop; inside
-    # vertices join their neighbours and the pairs of their triangles. Triangles are
-    # never items themselves: one large triangle may carry two separate pieces.
-    # idxA/idxB are read only where stateA/stateB == 1 (inside), so need no clearing.
+    # --- 3. pieces (crossing pairs and inside vertices joined) and their local triangles
+    # (idxA/idxB are read only where stateA/stateB == 1, inside, so need no clearing)
     idxA = wA[S_IDX]
     idxB = wB[S_IDX]
-    nitem = npair
-    for k in range(ninA):
-        idxA[insA[k]] = nitem
-        nitem += 1
-    for k in range(ninB):
-        idxB[insB[k]] = nitem
-        nitem += 1
-    parent = np.arange(nitem)
-    # crossings of one edge through one triangle (same key, same crossed triangle):
-    # `order` groups equal keys; groups are tiny, so compare within them pairwise
     crossed = np.empty(ncr, np.int64)
     for k in range(ncr):
         crossed[k] = cr_key[order[k]]
-    i = 0
-    while i < ncr:
-        j = i + 1
-        while j < ncr and crossed[j] == crossed[i]:
-            j += 1
-        for a in range(i, j):
-            for b in range(a + 1, j):
-                if cr_other[order[a]] == cr_other[order[b]]:
-                    _union(parent, cr_pair[order[a]], cr_pair[order[b]])
-        i = j
-    # inside neighbours join, unless their edge crosses the other surface (it leaves and
-    # re-enters). Such an edge has both ends inside; when no crossed edge has, no lookup is
-    # needed (thousands of inside edges against a handful of crossed ones). The pair loop
-    # below still joins a crossing pair to every inside vertex of its triangles, so the two
-    # ends of such an edge do end in one piece (tests/test_contact.py, the strict xfail)
-    reA = False
-    reB = False
-    for k in range(ncr):
-        key = crossed[k]
-        if key >= 0:
-            lo, hi = _edge_ends(key, bitsA)
-            if stateA[lo] == 1 and stateA[hi] == 1:
-                reA = True
-        else:
-            lo, hi = _edge_ends(key, bitsB)
-            if stateB[lo] == 1 and stateB[hi] == 1:
-                reB = True
-    for kv in range(ninA):
-        v = insA[kv]
-        for k in range(vvaA[v], vvaA[v + 1]):
-            wv = vviA[k]
-            if stateA[wv] == 1 and wv > v and (not reA or _key_first(table, crossed, _edge_key(0, v, wv, bitsA)) < 0):
-                _union(parent, idxA[v], idxA[wv])
-    for kv in range(ninB):
-        v = insB[kv]
-        for k in range(vvaB[v], vvaB[v + 1]):
-            wv = vviB[k]
-            if stateB[wv] == 1 and wv > v and (not reB or _key_first(table, crossed, _edge_key(1, v, wv, bitsB)) < 0):
-                _union(parent, idxB[v], idxB[wv])
-    for k in range(npair):
-        for e in range(3):
-            va = fA[pair_a[k], e]
-            if stateA[va] == 1:
-                _union(parent, k, idxA[va])
-            vbv = fB[pair_b[k], e]
-            if stateB[vbv] == 1:
-                _union(parent, k, idxB[vbv])
-    piece_of_root = np.full(nitem, -1, np.int64)
-    item_piece = np.empty(nitem, np.int64)
-    npiece = np.int64(0)    # not the literal 0: numba would compile its callees for that type too
-    for it in range(nitem):
-        r = _find(parent, it)
-        if piece_of_root[r] < 0:
-            if npiece >= out.shape[0]:
-                status = STATUS_OVERFLOW
-                item_piece[it] = -1
-                continue
-            piece_of_root[r] = npiece
-            npiece += 1
-        item_piece[it] = piece_of_root[r]
-    # local triangles of each piece: (piece, mesh, triangle), duplicates removed
-    nent = 2 * npair
-    for k in range(ninA):
-        nent += vtaA[insA[k] + 1] - vtaA[insA[k]]
-    for k in range(ninB):
-        nent += vtaB[insB[k] + 1] - vtaB[insB[k]]
-    fbits = index_bits(max(nfA, nfB))     # keys (piece, mesh, triangle) = ((2 piece + mesh) << fbits) | triangle
-    fmask = (1 << fbits) - 1
-    ekey = np.empty(nent, np.int64)
-    # last key stored per triangle: drops most repeats before the sort (a triangle with
-    # several inside vertices); the rest go after sorting
-    lastA = wA[S_LAST]                # -1 between calls
-    lastB = wB[S_LAST]
-    ne = 0
-    for k in range(npair):
-        pc = item_piece[k]
-        if pc >= 0:
-            ka = ((pc * 2 + 0) << fbits) | pair_a[k]
-            kb = ((pc * 2 + 1) << fbits) | pair_b[k]
-            if lastA[pair_a[k]] != ka:
-                lastA[pair_a[k]] = ka
-                ekey[ne] = ka
-                ne += 1
-            if lastB[pair_b[k]] != kb:
-                lastB[pair_b[k]] = kb
-                ekey[ne] = kb
-                ne += 1
-    for kv in range(ninA):
-        v = insA[kv]
-        pc = item_piece[idxA[v]]
-        if pc >= 0:
-            for k in range(vtaA[v], vtaA[v + 1]):
-                tri = vtiA[k]
-                key = ((pc * 2 + 0) << fbits) | tri
-                if lastA[tri] != key:
-                    lastA[tri] = key
-                    ekey[ne] = key
-                    ne += 1
-    for kv in range(ninB):
-        v = insB[kv]
-        pc = item_piece[idxB[v]]
-        if pc >= 0:
-            for k in range(vtaB[v], vtaB[v + 1]):
-                tri = vtiB[k]
-                key = ((pc * 2 + 1) << fbits) | tri
-                if lastB[tri] != key:
-                    lastB[tri] = key
-                    ekey[ne] = key
-                    ne += 1
-    for k in range(ne):
-        if (ekey[k] >> fbits) & 1 == 0:
-            lastA[ekey[k] & fmask] = -1
-        else:
-            lastB[ekey[k] & fmask] = -1
-    ekey = _sorted_keys(ekey[:ne])
-    loc_tri = np.empty(ne, np.int64)
-    loc_mesh = np.empty(ne, np.int8)
-    piece = np.empty(ne, np.int64)
-    nloc = np.int64(0)      # as npiece
-    for k in range(ne):
-        if k > 0 and ekey[k] == ekey[k - 1]:
-            continue
-        loc_tri[nloc] = ekey[k] & fmask
-        code = ekey[k] >> fbits
-        loc_mesh[nloc] = code % 2
-        piece[nloc] = code // 2
-        nloc += 1
+    item_piece, npiece, full = _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB,
+                                            vvaA, vviA, vvaB, vviB, fA, fB, bitsA, bitsB, ncr, crossed,
+                                            order, table, cr_pair, cr_other, out.shape[0])
+    status = STATUS_OVERFLOW if full else status
+    loc_tri, loc_mesh, piece, nloc = _local_triangles(npair, pair_a, pair_b, insA, insB, idxA, idxB,
+                                                      item_piece, vtaA, vtiA, vtaB, vtiB, wA[S_LAST],
+                                                      wB[S_LAST], nfA, nfB)
     for it in range(nloc):  # every local B vertex in A's frame before it is read from `vb`
         if loc_mesh[it] == 1:
             for e in range(3):
