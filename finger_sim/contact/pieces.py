@@ -9,6 +9,18 @@ from .keys import _edge_ends, _edge_key, _find, _key_first, _sorted_keys, _union
 
 
 @njit(cache=True)
+def _join_inside(parent, ins, vva, vvi, state, idx, recrossed, table, crossed, side, bits):
+    """Join each inside vertex of one mesh (side 0 A, 1 B) to its inside neighbours, unless
+    recrossed (some crossed edge has both ends inside) and their edge is one of the crossed."""
+    for kv in range(ins.shape[0]):
+        v = ins[kv]
+        for k in range(vva[v], vva[v + 1]):
+            wv = vvi[k]
+            if state[wv] == 1 and wv > v and (not recrossed or _key_first(table, crossed, _edge_key(side, v, wv, bits)) < 0):
+                _union(parent, idx[v], idx[wv])
+
+
+@njit(cache=True)
 def _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB, vvaA, vviA, vvaB, vviB,
                  fA, fB, bitsA, bitsB, ncr, crossed, order, table, cr_pair, cr_other, max_pieces):
     """The piece of every item (crossing pair k, then inside vertex insA[k] of A, then
@@ -60,18 +72,9 @@ def _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB, 
             lo, hi = _edge_ends(key, bitsB)
             if stateB[lo] == 1 and stateB[hi] == 1:
                 reB = True
-    for kv in range(ninA):
-        v = insA[kv]
-        for k in range(vvaA[v], vvaA[v + 1]):
-            wv = vviA[k]
-            if stateA[wv] == 1 and wv > v and (not reA or _key_first(table, crossed, _edge_key(0, v, wv, bitsA)) < 0):
-                _union(parent, idxA[v], idxA[wv])
-    for kv in range(ninB):
-        v = insB[kv]
-        for k in range(vvaB[v], vvaB[v + 1]):
-            wv = vviB[k]
-            if stateB[wv] == 1 and wv > v and (not reB or _key_first(table, crossed, _edge_key(1, v, wv, bitsB)) < 0):
-                _union(parent, idxB[v], idxB[wv])
+    # sides as int64, not literals: numba would compile a version per literal
+    _join_inside(parent, insA, vvaA, vviA, stateA, idxA, reA, table, crossed, np.int64(0), bitsA)
+    _join_inside(parent, insB, vvaB, vviB, stateB, idxB, reB, table, crossed, np.int64(1), bitsB)
     for k in range(npair):
         for e in range(3):
             va = fA[pair_a[k], e]
@@ -94,6 +97,25 @@ def _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB, 
             npiece += 1
         item_piece[it] = piece_of_root[r]
     return item_piece, npiece, full
+
+
+@njit(cache=True)
+def _add_around(ekey, ne, ins, idx, vta, vti, last, item_piece, side, fbits):
+    """Keys (piece, side, triangle) of the triangles around the inside vertices `ins` of one
+    mesh (side 0 A, 1 B) appended to ekey[ne:], a triangle's repeat within a piece skipped
+    through `last`. Returns the new count."""
+    for kv in range(ins.shape[0]):
+        v = ins[kv]
+        pc = item_piece[idx[v]]
+        if pc >= 0:
+            for k in range(vta[v], vta[v + 1]):
+                tri = vti[k]
+                key = ((pc * 2 + side) << fbits) | tri
+                if last[tri] != key:
+                    last[tri] = key
+                    ekey[ne] = key
+                    ne += 1
+    return ne
 
 
 @njit(cache=True)
@@ -129,28 +151,8 @@ def _local_triangles(npair, pair_a, pair_b, insA, insB, idxA, idxB, item_piece, 
                 lastB[pair_b[k]] = kb
                 ekey[ne] = kb
                 ne += 1
-    for kv in range(ninA):
-        v = insA[kv]
-        pc = item_piece[idxA[v]]
-        if pc >= 0:
-            for k in range(vtaA[v], vtaA[v + 1]):
-                tri = vtiA[k]
-                key = ((pc * 2 + 0) << fbits) | tri
-                if lastA[tri] != key:
-                    lastA[tri] = key
-                    ekey[ne] = key
-                    ne += 1
-    for kv in range(ninB):
-        v = insB[kv]
-        pc = item_piece[idxB[v]]
-        if pc >= 0:
-            for k in range(vtaB[v], vtaB[v + 1]):
-                tri = vtiB[k]
-                key = ((pc * 2 + 1) << fbits) | tri
-                if lastB[tri] != key:
-                    lastB[tri] = key
-                    ekey[ne] = key
-                    ne += 1
+    ne = _add_around(ekey, ne, insA, idxA, vtaA, vtiA, lastA, item_piece, np.int64(0), fbits)   # as _join_inside
+    ne = _add_around(ekey, ne, insB, idxB, vtaB, vtiB, lastB, item_piece, np.int64(1), fbits)
     for k in range(ne):
         if (ekey[k] >> fbits) & 1 == 0:
             lastA[ekey[k] & fmask] = -1
