@@ -85,6 +85,7 @@ def main():
     warm_finger(ROOT, args.set)              # every kernel called once
     warm = time.perf_counter() - t0
     out = Path(args.out or tempfile.mkdtemp(prefix="flexion_bench_"))
+    fig_s = _time_figures()
     t1 = time.perf_counter()
     code = run_flexion(ROOT, out, args.set)
     wall = time.perf_counter() - t1
@@ -94,6 +95,9 @@ def main():
     print(f"exit code                 {code} ({info['status']}; {info.get('stopped', '')})")
     print(f"import + compile/cache    {warm:8.2f} s")
     print(f"flexion wall time         {wall:8.2f} s   (run.json: {info['wall_time_s']:.2f} s)")
+    print(f"  of which                  simulation {info['wall_time_s']:.2f} s (run.json), figures {fig_s[0]:.2f} s "
+          f"(PNGs, with matplotlib's import), the rest {wall - info['wall_time_s'] - fig_s[0]:.2f} s "
+          "(model build, CSV, summary)")
     print(f"simulated                 {info['t_reached_s']:8.3f} s, {info['steps']} steps "
           f"({info['rejected_steps']} rejected), {info['force_evaluations']} force evaluations, "
           f"{info['jacobians']} Jacobians, {info.get('contact_stiffnesses', 0)} contact-stiffness refreshes")
@@ -125,6 +129,22 @@ def main():
               f"evaluations, {np.mean([r['wall_time_s'] for _, r, _ in runs]):6.2f} s; {other} of {len(runs)} "
               f"off the path most take (DIP at PIP 60 more than 1 deg from {_num(d_ref)}, or FDP at PIP 90 "
               f"more than 2 N from {_num(f_ref)})")
+
+
+def _time_figures():
+    """[seconds] that the flexion protocol's figures take, filled in when they run."""
+    import finger_sim.protocols.flexion as F
+    spent = [0.0]
+    draw = F.figures
+
+    def timed(*a, **k):
+        t0 = time.perf_counter()
+        try:
+            return draw(*a, **k)
+        finally:
+            spent[0] += time.perf_counter() - t0
+    F.figures = timed
+    return spent
 
 
 def _median(values):

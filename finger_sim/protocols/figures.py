@@ -77,7 +77,8 @@ def finger_views(path, model, data, rows, titles):
                 q = model.body_q0[b]
                 o = model.body_x0[b] - quat_to_mat(q) @ model.body_com[b]
             v = mesh.vertices @ quat_to_mat(q).T + o
-            ax.scatter(v[:, 0], v[:, 1], s=0.2, c=colours[name], linewidths=0)
+            # pixel markers: the same picture as a scatter of tiny dots in half the time
+            ax.plot(v[:, 0], v[:, 1], ",", color=colours[name])
         ax.set_aspect("equal")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel("x mm")
