@@ -1,4 +1,5 @@
-"""The kernels' numba cache is keyed by the package's source (finger_sim.kernel_cache)."""
+"""The kernels' numba cache is keyed by the package's source (finger_sim.kernel_cache), and the
+meshes' trees are kept beside it (contact.geometry.mesh_tree)."""
 from __future__ import annotations
 
 import os
@@ -7,6 +8,9 @@ import sys
 import textwrap
 import time
 from pathlib import Path
+
+import numpy as np
+import pytest
 
 import finger_sim
 from finger_sim import kernel_cache
@@ -85,3 +89,42 @@ def test_editing_a_called_module_recompiles_the_caller(tmp_path):
     time.sleep(0.01)
     (pkg / "b.py").write_text("from numba import njit\n\n\n@njit(cache=True)\ndef g():\n    return 2\n")
     assert _run(tmp_path, env) == 12
+
+
+def test_mesh_trees_are_kept_per_geometry_and_built_again_when_damaged(monkeypatch):
+    """A mesh's OBB tree is written to the kernel-cache folder under its geometry digest and
+    read back as the same arrays a build gives (read, not built: a build would fail here);
+    a damaged file is built again and rewritten."""
+    import trimesh
+    from finger_sim.contact import geometry as G
+    mesh = trimesh.creation.icosphere(subdivisions=2, radius=3.21)     # a geometry of this test's own
+    vert = np.ascontiguousarray(mesh.vertices, np.float64)
+    face = np.ascontiguousarray(mesh.faces, np.int64)
+    key = G.geometry_key(vert, face)
+    path = finger_sim.KERNEL_CACHE_DIR / "mesh_trees" / f"{key.hex()}.npz"
+    path.unlink(missing_ok=True)
+    ref = G.mesh_tree(vert, face)                # no key: built, nothing kept
+    assert not path.exists()
+
+    def same(tree):
+        assert len(tree) == len(ref)
+        for a, b in zip(tree, ref):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+
+    try:
+        same(G.mesh_tree(vert, face, key))       # built and kept
+        assert path.exists()
+        with monkeypatch.context() as mp:
+            mp.setattr(G, "build_bvh", lambda *a: pytest.fail("the kept tree was built again"))
+            same(G.mesh_tree(vert, face, key))
+        path.write_bytes(b"not an npz file")
+        same(G.mesh_tree(vert, face, key))       # damaged: built again ...
+        with monkeypatch.context() as mp:        # ... and rewritten whole
+            mp.setattr(G, "build_bvh", lambda *a: pytest.fail("the rewritten tree was built again"))
+            same(G.mesh_tree(vert, face, key))
+        other = np.ascontiguousarray(face[:-4])  # a file that does not fit the mesh is not used
+        np.savez(path, **dict(zip(G.TREE_FIELDS, G.mesh_tree(vert, other))))
+        same(G.mesh_tree(vert, face, key))
+    finally:
+        path.unlink(missing_ok=True)

@@ -7,6 +7,8 @@ numba kernels take (see `MESH_FIELDS` for its order and shapes).
 from __future__ import annotations
 
 import hashlib
+import os
+import threading
 import types
 
 import numpy as np
@@ -246,6 +248,41 @@ def node_obbs(vert, face, order, start, count, left, right):
 
 _STATIC: dict = {}     # geometry_key -> ContactMesh._static(...)
 
+TREE_FIELDS = ("node_left", "node_right", "node_start", "node_count", "tri_order", "node_c", "node_ax", "node_h")
+
+
+def mesh_tree(vert, face, key=None) -> tuple:
+    """A mesh's OBB tree, TREE_FIELDS in order: built once per geometry (build_bvh,
+    node_obbs: ~0.1 s a bone in Python, half a second of every finger run's start) and kept
+    as KERNEL_CACHE_DIR/mesh_trees/<geometry_key>.npz. That folder is named by the package's
+    source, so a change to the tree build makes a new one. A file that cannot be read or does
+    not fit the mesh is built again; one that cannot be written is skipped."""
+    path = None
+    if key is not None:
+        from .. import KERNEL_CACHE_DIR
+        path = KERNEL_CACHE_DIR / "mesh_trees" / f"{key.hex()}.npz"
+        try:
+            with np.load(path) as z:
+                tree = tuple(np.ascontiguousarray(z[f]) for f in TREE_FIELDS)
+            nn = tree[0].shape[0]
+            if (tree[4].shape == (len(face),) and all(a.shape[0] == nn for a in tree[:4] + tree[5:])
+                    and tree[6].shape[1:] == (3, 3)):
+                return tree
+        except Exception:       # none yet, or a damaged or foreign file: build it
+            pass
+    _, _, left, right, start, count, order = build_bvh(vert, face)
+    c, ax, h = node_obbs(vert, face, order, start, count, left, right)
+    tree = (left, right, start, count, order, c, ax, h)
+    if path is not None:
+        try:
+            path.parent.mkdir(exist_ok=True)
+            tmp = path.with_name(f"{path.stem}.{os.getpid()}-{threading.get_ident()}.tmp.npz")
+            np.savez(tmp, **dict(zip(TREE_FIELDS, tree)))
+            os.replace(tmp, path)           # whole or not at all, whoever else writes it
+        except OSError:
+            pass
+    return tree
+
 
 def geometry_key(vert: np.ndarray, face: np.ndarray) -> bytes:
     """Digest of a mesh's shapes and bytes: equal for equal geometry."""
@@ -266,7 +303,7 @@ class ContactMesh:
         key = geometry_key(vert, face)
         static = _STATIC.get(key)
         if static is None:
-            static = self._static(vert, face, name)
+            static = self._static(vert, face, name, key)
             if len(_STATIC) >= 64:
                 _STATIC.clear()
             _STATIC[key] = static
@@ -277,7 +314,7 @@ class ContactMesh:
         self.packed = (self.pack_f, self.pack_i, fw, jw, bw, np.concatenate([self.pack_layout, lay]))
 
     @staticmethod
-    def _static(vert, face, name):
+    def _static(vert, face, name, key=None):
         """The read-only arrays of a mesh (normals, tree, adjacency), shared by every
         ContactMesh of the same geometry: a recompile of the same model (each held settle of
         estimate-ligaments, each variant of a protocol) then skips the tree builds."""
@@ -297,11 +334,9 @@ class ContactMesh:
         if m.volume <= 0:
             raise ValueError(f"{name}: mesh has non-positive volume {m.volume:.3g} mm^3 "
                              "(inward normals or not closed)")
-        (node_min, node_max, m.node_left, m.node_right,
-         m.node_start, m.node_count, m.tri_order) = build_bvh(vert, face)
-        m.node_c, m.node_ax, m.node_h = node_obbs(vert, face, m.tri_order,
-                                                           m.node_start, m.node_count,
-                                                           m.node_left, m.node_right)
+        tree = mesh_tree(vert, face, key)
+        for f, a in zip(TREE_FIELDS, tree):
+            setattr(m, f, a)
         nv = len(vert)
         a, b, c = face[:, 0], face[:, 1], face[:, 2]
         rows = np.concatenate([a, b, b, c, c, a])
