@@ -143,7 +143,8 @@ def load_kernel(source, replace=None):
     for f, text in (replace or {}).items():
         (pkg / f).write_text(text)
     for f in pkg.glob("*.py"):
-        text = f.read_text().replace("cache=True", "cache=False").replace("from ..", "from finger_sim.")
+        text = (f.read_text().replace("cache=True", "cache=False").replace("from .. import", "from finger_sim import")
+                .replace("from ..", "from finger_sim."))
         f.write_text(text)
     sys.path.insert(0, str(root))
     return importlib.import_module(f"{name}.volume")

@@ -17,8 +17,9 @@ from __future__ import annotations
 from typing import Callable, NamedTuple
 
 import numpy as np
-from scipy.optimize import curve_fit
-from scipy.special import expit
+
+# scipy.optimize is imported where a sigmoid is fitted: at module level it cost every
+# command ~0.35 s of start-up (the CLI's parser imports this module through viz)
 
 __all__ = [
     "PolyFit",
@@ -107,10 +108,12 @@ def linear_slope_over(x, y, lo, hi):
 
 def sigmoid(x, a, b, c, d):
     """y = a + b / (1 + exp(-(x - c)/d)) (overflow-safe)."""
+    from scipy.special import expit
     return a + b * expit((np.asarray(x, dtype=float) - c) / d)
 
 
 def _sigmoid_derivative(x, b, c, d):
+    from scipy.special import expit
     s = expit((np.asarray(x, dtype=float) - c) / d)
     return b / d * s * (1.0 - s)
 
@@ -152,6 +155,7 @@ def sigmoid_fit(x, y, p0=None) -> SigmoidFit:
             c0 = float(xs[k])
         starts = [(a0, b0, c0, f * span) for f in (0.02, 0.05, 0.1, 0.2, 0.5)]
 
+    from scipy.optimize import curve_fit
     best = None
     for start in starts:
         try:
