@@ -365,7 +365,7 @@ class ContactMesh:
 
 
 def fcl_bvh(vertices, faces):
-    """python-fcl BVHModel of a triangle mesh (the yardstick collide, surface distances)."""
+    """python-fcl BVHModel of a triangle mesh (the yardstick: collide, distance)."""
     import fcl
     bvh = fcl.BVHModel()
     bvh.beginModel(len(vertices), len(faces))

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..contact.distance import surface_distance
 from ..quat import quat_to_mat
 from ..units import angle_to_deg
 
@@ -69,6 +70,7 @@ class FingerMeasures:
         self.pair_vp = model.pair_names.index("vp_pip") if "vp_pip" in model.pair_names else -1
         self._ref = None
         self._gap = None
+        self._gap_hint = (-1, -1)      # last sample's nearest triangles (plate, PP)
         self.axes = joint_axis_points(model)
 
     def _fdp_points(self, sim):
@@ -81,18 +83,17 @@ class FingerMeasures:
         """Gap (mm) of VP_PIP to the PP head: surface distance, or -depth when pressed."""
         if self.pair_vp >= 0 and sim.ev.pair_depth[self.pair_vp] > 0:
             return -float(sim.ev.pair_depth[self.pair_vp])
-        import fcl
-        m = self.m
         if self._gap is None:
-            from ..contact.geometry import fcl_bvh
-            meshes = [m.meshes[m.body_mesh[self.b[name]]] for name in ("vp_pip", "pp")]
-            self._gap = [fcl_bvh(mesh.vert, mesh.face) for mesh in meshes]
-        tf = []
-        for name in ("vp_pip", "pp"):
-            b = self.b[name]
-            tf.append(fcl.CollisionObject(self._gap[len(tf)], fcl.Transform(quat_to_mat(sim.q[b]), sim.x[b])))
-        res = fcl.DistanceResult()
-        return float(fcl.distance(tf[0], tf[1], fcl.DistanceRequest(), res))
+            m = self.m
+            self._gap = [m.meshes[m.body_mesh[self.b[name]]].arrays() for name in ("vp_pip", "pp")]
+        a, b = self.b["vp_pip"], self.b["pp"]
+        Ra = quat_to_mat(sim.q[a])
+        # the PP mesh placed in the plate's frame
+        R = Ra.T @ quat_to_mat(sim.q[b])
+        t = Ra.T @ (sim.x[b] - sim.x[a])
+        d, ta, tb = surface_distance(self._gap[0], self._gap[1], R, t, *self._gap_hint)
+        self._gap_hint = (ta, tb)
+        return float(d)
 
     def __call__(self, sim) -> dict:
         rot = {k: quat_to_mat(sim.q[b]) for k, b in self.b.items()}
