@@ -192,11 +192,12 @@ def test_moment_arms_recover_known_radius(run_dir, tmp_path):
     p = s["pip"]
     r0 = p["linear_ranges"][0]
     assert r0["used_deg"] == [0.0, 90.0]
-    assert r0["moment_arm_mm_per_rad"] == pytest.approx(R_PIP, rel=0.01)
+    # the excursion is exactly R theta: the fits recover R to rounding
+    assert r0["moment_arm_mm_per_rad"] == pytest.approx(R_PIP, rel=1e-9)
     assert r0["r2"] == pytest.approx(1.0, abs=1e-9)
     assert p["polyfits"]["order_1"]["r2"] == pytest.approx(1.0, abs=1e-9)
-    assert p["moment_arm_at_deg_mm_per_rad"]["45"] == pytest.approx(R_PIP, rel=0.01)
-    assert p["analytic_models"]["l1_l2_radius_mm"] == pytest.approx(R_PIP, rel=0.01)
+    assert p["moment_arm_at_deg_mm_per_rad"]["45"] == pytest.approx(R_PIP, rel=1e-9)
+    assert p["analytic_models"]["l1_l2_radius_mm"] == pytest.approx(R_PIP, rel=1e-9)
     # Armstrong & Chaffin PIP FDP, thickness 15.8: (0.1034 + 0.004211*15.8 - 0.0162 - 0.03043 + 0.03679) mm/deg
     ac = (0.1034 + 0.004211 * 15.8 - 0.0162 - 0.03043 + 0.03679) * 180 / math.pi
     assert p["analytic_models"]["armstrong_chaffin"]["moment_arm_mm_per_rad"] == pytest.approx(ac, rel=1e-9)
@@ -220,7 +221,7 @@ def test_moment_arm_ranges_option_and_nan_rows(tmp_path):
     assert an.moment_arms_protocol(ctx_for(run, out, ["protocols.moment-arms.pip_ranges=[[10, 40], [200, 300]]"])) == 0
     p = summary(out)["pip"]
     assert p["linear_ranges"][0]["used_deg"] == [10.0, 40.0]
-    assert p["linear_ranges"][0]["moment_arm_mm_per_rad"] == pytest.approx(R_PIP, rel=1e-6)
+    assert p["linear_ranges"][0]["moment_arm_mm_per_rad"] == pytest.approx(R_PIP, rel=1e-9)
     assert p["linear_ranges"][1]["used_deg"] is None and p["linear_ranges"][1]["moment_arm_mm_per_rad"] is None
 
 

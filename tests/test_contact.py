@@ -58,6 +58,8 @@ def test_sphere_into_half_space_matches_mesh_boolean(sphere6, box, h):
     # P1 on the ball's lowest point, P2 straight above it on the plane
     assert p2[2] == pytest.approx(5.0, abs=1e-9)
     assert np.hypot(c[0], c[1]) < 1e-6
+    assert np.linalg.norm(p1 - p2) == pytest.approx(x, rel=1e-12)
+    assert p1[2] == pytest.approx(5.0 - h, rel=0.01 * h / 5.0) and np.hypot(p1[0], p1[1]) < 0.05
 
 
 @pytest.mark.parametrize("h", [0.05, 0.1, 0.5])
@@ -398,6 +400,12 @@ def test_exact_overlap_is_the_polyhedral_intersection(case):
     for p in pieces:    # each piece's normal points out of B, its area is the footprint
         assert p.area > 0
         assert np.linalg.norm(p.normal) == pytest.approx(1.0)
+    if case != "lens-tilted" and case != "ball-in-socket":
+        # B is the box: the footprint is the boolean's faces on its top face (z = 5), and the
+        # normal is near +z (P1 P2 between facets of the ball, a few degrees off)
+        top = (np.abs(ref.triangles_center[:, 2] - 5.0) < 1e-9) & (ref.face_normals[:, 2] > 0.999999)
+        assert sum(p.area for p in pieces) == pytest.approx(ref.area_faces[top].sum(), rel=1e-5)
+        assert all(p.normal[2] > 0.99 for p in pieces)
 
 
 def test_column_grid_converges_to_the_exact_overlap():

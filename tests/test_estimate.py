@@ -31,7 +31,8 @@ def test_a_ligament_never_longer_than_at_rest_gets_no_estimate_and_a_warning():
              "pip_check_rein_ulnar": np.array([7.9, 7.5, 7.1])}
     est, warn = estimate.estimate_from_lengths(along, names, {"pip_pcl_dorsal_ulnar": 15.6,
                                                               "pip_check_rein_ulnar": 8.0})
-    assert est["pip_pcl_dorsal_ulnar"] == pytest.approx((15.6, 16.8, *estimate_parameters(15.6, 16.8)))
+    # by hand: eps* = 4 (16.8 - 15.6) / (5 * 15.6 - 16.8) = 4.8 / 61.2, l0 = 4 * 15.6 / (4 + eps*) = 15.3
+    assert est["pip_pcl_dorsal_ulnar"] == pytest.approx((15.6, 16.8, 4.8 / 61.2, 15.3), rel=1e-12)
     assert est["pip_check_rein_ulnar"][2:] == (None, None)
     assert len(warn) == 1 and "pip_check_rein_ulnar: never longer than at rest" in warn[0]
 
@@ -117,8 +118,15 @@ def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_p
     with open(out / "estimation.csv", newline="") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 44 and {r["iteration"] for r in rows} == {"0", "1"}
+    along = [read_csv(out / "iteration_1" / d / "timeseries.csv") for d in ("pip_0_dip_0", "pip_47.5_dip_35", "pip_95_dip_70")]
     for name, r in s["ligaments"].items():
+        # l_rest is the length held at rest, l_max at least the longest the range's settles held
+        assert r["l_rest_mm"] == pytest.approx(rest[f"{name}_length_mm"][-1], rel=1e-6), name
+        assert r["l_max_mm"] >= max(d[f"{name}_length_mm"][-1] for d in along) * (1 - 1e-6), name
         eps = r["eps_star_pct"] / 100.0
+        if r["l_max_mm"] > r["l_rest_mm"]:     # by hand from the two lengths (MODEL.md section 3)
+            assert eps == pytest.approx(4 * (r["l_max_mm"] - r["l_rest_mm"]) / (5 * r["l_rest_mm"] - r["l_max_mm"]),
+                                        rel=1e-5), name
         assert (r["l_rest_mm"] - r["l0_mm"]) / r["l0_mm"] == pytest.approx(eps / 4, rel=1e-6), name
     assert s["ligaments"]["pip_pcl_dorsal_ulnar"]["reference_pct"] == pytest.approx(36.0)
     written = tmp_path / "estimated_ligaments.yaml"

@@ -3,6 +3,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import yaml
 
 from finger_sim.compile import compile_scene
 from finger_sim.finger.builder import build_scene, load_finger
@@ -60,9 +61,19 @@ def test_reference_stiffnesses_are_used(model, extended):
         assert k["orl_ulnar"] == 1500 and k["fdp"] == 5000
     es = dict(zip(extended.elem_names, extended.elem_eps_star))
     assert es["pip_pcl_central_radial"] == pytest.approx(0.0324)
-    # the default's eps* are its own geometry's (mechanostat), not the reference table's
-    es = dict(zip(model.elem_names, model.elem_eps_star))
-    assert es["pip_pcl_central_radial"] != pytest.approx(0.0324, rel=0.05)
+    # the default's eps* and rest lengths are its own geometry's, the estimates file's
+    est = yaml.safe_load(open(FINGER.parent / "estimated_ligaments.yaml"))
+    es = dict(zip(model.elem_names, zip(model.elem_eps_star, model.elem_l0)))
+    n = 0
+    for j, structs in est["ligaments"].items():
+        for name, sides in structs.items():
+            for side, v in sides.items():
+                assert es[f"{j}_{name}_{side}"] == (v["eps_star"], v["rest_length"]), f"{j}_{name}_{side}"
+                n += 1
+    for side, v in est["orl"].items():
+        assert es[f"orl_{side}"] == (v["eps_star"], v["rest_length"]), side
+        n += 1
+    assert n == 22 and es["pip_pcl_central_radial"][0] == 0.001598622
 
 
 def test_bones_start_seated_without_overlap(model, extended):

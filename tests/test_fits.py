@@ -17,7 +17,8 @@ def test_polyfit_exact():
     assert fit.r2 == pytest.approx(1.0, abs=1e-12)
     np.testing.assert_allclose(fit.predict(x), y, rtol=1e-10, atol=1e-10)
     coefs, r2, predict = fit                      # unpacks as a 3-tuple
-    assert callable(predict) and r2 == fit.r2
+    assert np.array_equal(coefs, fit.coefs) and r2 == pytest.approx(1.0, abs=1e-12)
+    np.testing.assert_allclose(predict(x), y, rtol=1e-10, atol=1e-10)
 
 
 def test_polyfit_noisy_and_r2():

@@ -86,8 +86,7 @@ def _manifold(m):
 @pytest.mark.parametrize("folder", ["coarse", "committed"])
 def test_closed_solids(folder, coarse):
     d = coarse[0] if folder == "coarse" else MESHES
-    if folder == "committed" and not (MESHES / "assembly.yaml").exists():
-        pytest.skip("meshes/ not generated")
+    assert (d / "assembly.yaml").exists(), f"{d} lacks its assembly.yaml"
     _, meshes, _ = _load_set(d)
     for b, m in meshes.items():
         assert m.is_watertight, b
@@ -100,8 +99,7 @@ def test_closed_solids(folder, coarse):
 
 
 def test_committed_triangle_counts_and_up_to_date():
-    if not (MESHES / "assembly.yaml").exists():
-        pytest.skip("meshes/ not generated")
+    assert (MESHES / "assembly.yaml").exists(), f"{MESHES} lacks its assembly.yaml (the committed meshes)"
     _, meshes, lms = _load_set(MESHES)
     for b in BONES:
         assert 3000 <= len(meshes[b].faces) <= 15000, (b, len(meshes[b].faces))

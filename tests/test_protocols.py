@@ -4,6 +4,7 @@ ORL cut the DIP flexes first) and rest.
 The mechanostat estimate is in test_estimate.py, force-hold in test_force_hold.py."""
 from __future__ import annotations
 
+import csv
 import json
 
 import numpy as np
@@ -106,7 +107,14 @@ def test_rest_protocol(coarse, tmp_path):
                  "--t-end", "0.06", "-q"])
     assert code == 0
     s = json.loads((tmp_path / "summary.json").read_text())
-    assert np.isfinite(s["pip_rest_deg"]) and np.isfinite(s["dip_rest_deg"])
+    # the summary is the last sample's angles
+    last = list(csv.DictReader(open(tmp_path / "timeseries.csv")))[-1]
+    assert s["pip_rest_deg"] == pytest.approx(float(last["pip_flexion_deg"]), abs=1e-6)
+    assert s["dip_rest_deg"] == pytest.approx(float(last["dip_flexion_deg"]), abs=1e-6)
+    # runs start at the unloaded finger's rest (finger.yaml's pose: PIP 30.1, DIP 13.8 on the
+    # committed meshes): unloaded, the coarse set's finger stays near it
+    assert s["pip_rest_deg"] == pytest.approx(30.1, abs=1.0)
+    assert s["dip_rest_deg"] == pytest.approx(13.8, abs=2.0)
     assert (tmp_path / "rest_settling.png").exists()
 
 

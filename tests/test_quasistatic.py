@@ -37,8 +37,9 @@ def test_ball_in_socket_rest_depth_and_centring():
     assert s.ev.pair_force[0] == pytest.approx(10.0, abs=0.05)
     b = m.body_index("ball")
     assert np.hypot(s.x[b][0], s.x[b][1]) < 1e-3                   # centred (started 0.058 mm off)
-    # the loads balance: net force on the ball within the tolerance
-    assert np.abs(s.ev.f[b]).max() < 0.1
+    # the loads balance: net force and torque on the ball within the solver's tolerances
+    assert np.abs(s.ev.f[b]).max() <= s.force_tol == 0.01
+    assert np.abs(s.ev.tau[b]).max() <= s.torque_tol == 0.1
 
 
 def test_spring_follows_force_ramp_statically():

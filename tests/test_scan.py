@@ -121,7 +121,14 @@ def test_inverted_mesh_fixed(tmp_path, bone):
     inv.export(p)
     with pytest.warns(UserWarning, match="inv.stl"):
         m = load_bone_mesh(p)
-    assert m.volume > 0
+    # re-wound outward: the bone's own volume, and every face turned back to the original's
+    # orientation (face normals equal)
+    assert m.volume == pytest.approx(bone.volume, rel=1e-9)
+    assert m.is_winding_consistent and m.is_volume
+    ref = {tuple(sorted(map(tuple, np.round(bone.vertices[f], 9)))): n for f, n in zip(bone.faces, bone.face_normals)}
+    got = {tuple(sorted(map(tuple, np.round(m.vertices[f], 9)))): n for f, n in zip(m.faces, m.face_normals)}
+    assert ref.keys() == got.keys()
+    assert max(np.abs(ref[k] - got[k]).max() for k in ref) < 1e-9
 
 
 def test_garbage_raises_mesh_error(tmp_path):

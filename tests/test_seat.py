@@ -41,8 +41,7 @@ JOINTS = {"pip": ("pp", "mp"), "dip": ("mp", "dp")}
 
 @pytest.fixture(scope="module")
 def bones():
-    if not (MESHES / "assembly.yaml").exists():
-        pytest.skip("meshes/ not generated")
+    assert (MESHES / "assembly.yaml").exists(), f"{MESHES} lacks its assembly.yaml (the committed meshes)"
     asm = yaml.safe_load(open(MESHES / "assembly.yaml"))
     meshes = {b: trimesh.load(MESHES / f"{b}.stl") for b in ("pp", "mp", "dp")}
     pos = {b: np.asarray(asm["bodies"][b]["position"], float) for b in meshes}
@@ -149,7 +148,7 @@ def test_lateral_restoring_force_smooth_normal_scan(bones, joint):
     assert np.all(np.diff(fz) < 0), dict(zip(dzs, fz.round(1)))
     # lateral stiffness about 300-600 N/mm (about 40-60 N at 0.1 mm)
     k = -np.polyfit(dzs, fz, 1)[0]
-    assert 150.0 < k < 1000.0, k
+    assert 300.0 < k < 600.0, k
 
 
 @pytest.mark.parametrize("joint", ["pip", "dip"])

@@ -4,6 +4,7 @@ several problems reported at once; YAML syntax errors with their line; and a fuz
 (random YAML-able data never raises anything but SpecError)."""
 import copy
 import os
+from pathlib import Path
 import re
 
 import numpy as np
@@ -318,10 +319,14 @@ def test_missing_and_folder_scene(tmp_path):
     assert "folder" in problems_for(tmp_path)[0]
 
 
-@pytest.mark.skipif(hasattr(os, "geteuid") and os.geteuid() == 0, reason="root can read any file")
-def test_unreadable_mesh_file(tmp_path):
+def test_unreadable_mesh_file(tmp_path, monkeypatch):
     name = _good_mesh(tmp_path)
     os.chmod(tmp_path / name, 0)
+    if hasattr(os, "geteuid") and os.geteuid() == 0:
+        # root reads any file: the permission check is made to see what a user would
+        real = os.access
+        monkeypatch.setattr(os, "access", lambda f, mode, *a, **k: False if Path(f).name == name and mode == os.R_OK
+                            else real(f, mode, *a, **k))
     scene = copy.deepcopy(BASE)
     scene["bodies"]["ball"]["mesh"] = {"file": name}
     probs = problems_for(write(tmp_path, scene))
