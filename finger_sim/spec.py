@@ -218,13 +218,13 @@ def _line_map(text: str) -> dict:
     return _compose(text)[0]
 
 
-def _read_text(path: Path) -> str:
+def _read_text(path: Path, what: str = "a scene YAML file") -> str:
     try:
         return path.read_text(encoding="utf-8")
     except IsADirectoryError:
-        raise SpecError([f"{path}: is a folder; expected a scene YAML file"])
+        raise SpecError([f"{path}: is a folder; expected {what}"])
     except FileNotFoundError:
-        raise SpecError([f"{path}: file not found; expected a scene YAML file"])
+        raise SpecError([f"{path}: file not found; expected {what}"])
     except OSError as e:
         raise SpecError([f"{path}: cannot read file ({e.strerror or e})"])
     except UnicodeDecodeError as e:
@@ -285,10 +285,11 @@ def _parse(text: str, path) -> dict:
     return data
 
 
-def read_yaml(path: str | Path) -> tuple[dict, dict]:
-    """Parse a YAML file into (mapping, line map). Raises SpecError on any failure."""
+def read_yaml(path: str | Path, what: str = "a scene YAML file") -> tuple[dict, dict]:
+    """Parse a YAML file into (mapping, line map). Raises SpecError on any failure (`what`
+    the file should be, for the message)."""
     path = Path(path)
-    text = _read_text(path)
+    text = _read_text(path, what)
     data = _parse(text, path)
     return data, _line_map(text)
 

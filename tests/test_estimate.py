@@ -15,6 +15,15 @@ from finger_sim.protocols import estimate
 PARAMS = "params/finger.yaml"
 
 
+def copy_params(to):
+    """The default params copied to `to`, its mesh folder named absolutely (a user's params
+    elsewhere, on the shipped meshes)."""
+    meshes = (Path(PARAMS).parent / "../meshes").resolve()
+    text = Path(PARAMS).read_text().replace("\nmeshes: ../meshes\n", f"\nmeshes: {meshes}\n")
+    assert str(meshes) in text
+    Path(to).write_text(text)
+
+
 def test_mechanostat_formula_gives_quarter_and_five_quarter_strain():
     l_rest, l_max = 15.0, 16.2
     eps, l0 = estimate_parameters(l_rest, l_max)
@@ -70,7 +79,7 @@ def test_written_estimates_are_what_the_model_then_loads(tmp_path):
     from finger_sim.protocols.common import Context
 
     params = tmp_path / "finger.yaml"
-    shutil.copy(PARAMS, params)
+    copy_params(params)
     ctx = Context(params, tmp_path / "out")
     assert ctx.params["estimates"] == "estimated_ligaments.yaml"
     target = estimate.estimates_target(ctx, True)
@@ -96,7 +105,7 @@ def test_estimate_ligaments_end_to_end_writes_what_the_model_loads(coarse, tmp_p
 
     from finger_sim.finger.builder import load_params
     params = tmp_path / "finger.yaml"
-    shutil.copy(PARAMS, params)                 # no estimates file beside it: range mode
+    copy_params(params)                         # no estimates file beside it: range mode
     out = tmp_path / "est"
     code = main(["run", str(params), "--protocol", "estimate-ligaments", "--out", str(out),
                  "--set", f"meshes={coarse}", "--set", "protocols.estimate-ligaments.max_iter=1",

@@ -511,16 +511,21 @@ def _element(par: dict, pts: list, where: str, length0: float | None = None) -> 
 
 
 def load_params(path: str | Path, overlays=(), sets=()) -> dict:
-    """The finger parameter mapping of `path` with overlay files and --set edits applied."""
+    """The finger parameter mapping of `path` with overlay files and --set edits applied,
+    checked (finger.check: every problem at once, where the user wrote it)."""
+    from .check import check_params
     from .overlay import apply_edits, deep_merge
-    data, _ = read_yaml(path)
+    data, lines = read_yaml(path)
     edited = apply_edits(data, overlays, sets)
     est = edited.get("estimates")       # an edit may name another file, or none (null)
-    if est:
+    sources = list(overlays or ())
+    if isinstance(est, str) and est:
         # the estimate-ligaments output (eps*, l0 per ligament), merged under any user edit
         f = Path(path).parent / est
         if f.exists():
             edited = apply_edits(deep_merge(data, read_yaml(f)[0]), overlays, sets)
+            sources.insert(0, f)
+    check_params(edited, str(path), Path(path).parent, lines, sources, sets)
     return edited
 
 

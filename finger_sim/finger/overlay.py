@@ -61,7 +61,7 @@ def apply_set(params: dict, text: str) -> dict:
 def apply_edits(params: dict, overlays=(), sets=()) -> dict:
     out = params
     for f in overlays or ():
-        data, _ = read_yaml(f)
+        data, _ = read_yaml(f, "an overlay YAML file (--overlay: a partial finger parameter file)")
         out = deep_merge(out, data)
     for s in sets or ():
         out = apply_set(out, s)

@@ -1,0 +1,162 @@
+"""Check of a finger parameter mapping's own fields before the scene is built: every problem
+at once, named as the user wrote it (`params/finger.yaml:8: density.bone: ...`, or the
+`--set` edit or overlay file that gave the value), not as the generated scene calls it.
+
+The scene validator (spec.py) still checks the built scene; this catches what would make
+the builder fail or be blamed on a generated name: the mesh folder, densities, mass
+scale, start pose, rest-length mode, contact law values and each ligament entry.
+"""
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+from ..spec import SpecError
+from .overlay import parse_set
+
+ANGLE_RANGE = (-90.0, 180.0)      # deg, a start pose or rest angle a joint can be put in
+LIGAMENT_VALUES = {               # key: (lower bound, bound included)
+    "k": (0.0, True), "eps_star": (0.0, False), "rest_length": (0.0, False),
+    "damping": (0.0, True), "scale": (0.0, True)}
+
+
+def _number(v) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
+
+
+class _Where:
+    """Where a field's value came from: the last --set or overlay that gave it, else the file."""
+
+    def __init__(self, source: str, lines: dict, overlays, sets):
+        self.source = source
+        self.lines = lines or {}
+        self.sets = [(".".join(parse_set(s)[0]), s) for s in sets or ()]
+        self.overlays = []
+        for f in overlays or ():
+            from ..spec import read_yaml
+            data, lines = read_yaml(f)
+            self.overlays.append((str(f), data, lines))
+
+    def __call__(self, path: str) -> str:
+        for key, text in reversed(self.sets):
+            if path == key or path.startswith(key + "."):
+                return f"--set {text}"
+        parts = path.split(".")
+        for f, data, lines in reversed(self.overlays):
+            node = data
+            for p in parts:
+                if not isinstance(node, dict) or p not in node:
+                    break
+                node = node[p]
+            else:
+                return f"{f}:{lines[path]}" if path in lines else f
+        p = path
+        while p:
+            if p in self.lines:
+                return f"{self.source}:{self.lines[p]}"
+            p = p.rpartition(".")[0]
+        return self.source
+
+
+def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays=(), sets=()) -> None:
+    """Raise SpecError listing every problem of `finger`'s own fields (see the module)."""
+    where = _Where(source, lines, overlays, sets)
+    problems = []
+
+    def fail(path, msg):
+        problems.append(f"{where(path)}: {path}: {msg}")
+
+    def number(d, key, path, lo=None, strict=False, hi=None):
+        if key not in d or d[key] is None:
+            return
+        v = d[key]
+        bound = "" if lo is None else (f" > {lo:g}" if strict else f" >= {lo:g}")
+        if hi is not None:
+            bound = f" between {lo:g} and {hi:g}"
+        if not _number(v) or (lo is not None and (v < lo or (strict and v == lo))) or (hi is not None and v > hi):
+            fail(f"{path}.{key}" if path else key, f"found {v!r}; expected a number{bound}")
+
+    def mapping(d, key, path, keys=None):
+        v = d.get(key)
+        if v is None:
+            return {}
+        if not isinstance(v, dict):
+            fail(path, f"found {v!r}; expected a mapping" + (f" of {', '.join(sorted(keys))}" if keys else ""))
+            return {}
+        for k in sorted(set(v) - set(keys or v), key=str):
+            fail(f"{path}.{k}", f"unknown key; expected one of {sorted(keys)}")
+        return v
+
+    from .builder import FINGER_KEYS
+    for k in sorted(set(finger) - FINGER_KEYS, key=str):
+        fail(str(k), f"unknown key; expected one of {sorted(FINGER_KEYS)}")
+    meshes = finger.get("meshes", "../meshes")
+    if not isinstance(meshes, str):
+        fail("meshes", f"found {meshes!r}; expected a folder name (relative to {base_dir})")
+    else:
+        folder = (Path(base_dir) / meshes).resolve()
+        if not (folder / "assembly.yaml").is_file():
+            what = "does not exist" if not folder.exists() else "has no assembly.yaml"
+            fail("meshes", f"found {meshes!r}, but {folder} {what}; expected a mesh folder written by "
+                           f"finger-sim make-geometry (pp/mp/dp/vp_pip/vp_dip meshes, landmarks, assembly.yaml), "
+                           f"relative to {base_dir}")
+    dens = mapping(finger, "density", "density", {"bone", "plate", "slider"})
+    for k in ("bone", "plate", "slider"):
+        number(dens, k, "density", 0.0, strict=True)
+    number(finger, "mass_scale", "", 0.0, strict=True)
+    pose = mapping(finger, "pose", "pose", {"pip", "dip"})
+    for j in ("pip", "dip"):
+        number(pose, j, "pose", *ANGLE_RANGE[:1], hi=ANGLE_RANGE[1])
+    rl = mapping(finger, "rest_lengths", "rest_lengths", {"mode", "pip", "dip", "range", "steps"})
+    if rl.get("mode", "extended") not in ("extended", "rest_pose", "range"):
+        fail("rest_lengths.mode", f"found {rl['mode']!r}; expected extended, rest_pose or range")
+    for j in ("pip", "dip"):
+        number(rl, j, "rest_lengths", ANGLE_RANGE[0], hi=ANGLE_RANGE[1])
+    rng = mapping(rl, "range", "rest_lengths.range", {"pip", "dip"})
+    for j in ("pip", "dip"):
+        number(rng, j, "rest_lengths.range", 0.0, strict=True)
+    if "steps" in rl and not (isinstance(rl["steps"], int) and not isinstance(rl["steps"], bool) and rl["steps"] >= 1):
+        fail("rest_lengths.steps", f"found {rl['steps']!r}; expected an integer >= 1")
+    est = finger.get("estimates")
+    if est is not None and not isinstance(est, str):
+        fail("estimates", f"found {est!r}; expected a file name beside the params file, or null")
+    contact = mapping(finger, "contact", "contact")
+    laws = [("contact", contact)] + [(f"contact.pairs.{n}", v) for n, v in (contact.get("pairs") or {}).items()
+                                     if isinstance(v, dict)]
+    for path, law in laws:
+        number(law, "stiffness", path, 0.0, strict=True)
+        number(law, "exponent", path, 0.0, strict=True)
+        number(law, "damping", path, 0.0)
+    from .builder import ELEMENT_KEYS, JOINT_BONES, LIGAMENT_SITES, SIDES
+    entries = []
+    for j, structs in mapping(finger, "ligaments", "ligaments", set(JOINT_BONES)).items():
+        if structs is None:
+            continue
+        if not isinstance(structs, dict):
+            fail(f"ligaments.{j}", f"found {structs!r}; expected a mapping of {', '.join(sorted(LIGAMENT_SITES))}")
+            continue
+        for name, sides in structs.items():
+            if name not in LIGAMENT_SITES:
+                fail(f"ligaments.{j}.{name}", f"unknown element; expected one of {sorted(LIGAMENT_SITES)}")
+                continue
+            entries += [(f"ligaments.{j}.{name}.{side}", e)
+                        for side, e in mapping(structs, name, f"ligaments.{j}.{name}", set(SIDES)).items()]
+    entries += [(f"orl.{side}", e) for side, e in mapping(finger, "orl", "orl", set(SIDES)).items()]
+    if finger.get("fdp") is not None:
+        entries.append(("fdp", finger["fdp"]))
+    for path, e in entries:
+        if e is None:
+            continue
+        if not isinstance(e, dict):
+            fail(path, f"found {e!r}; expected a mapping of {', '.join(sorted(ELEMENT_KEYS))}")
+            continue
+        for k in sorted(set(e) - ELEMENT_KEYS, key=str):
+            fail(f"{path}.{k}", f"unknown key; expected one of {sorted(ELEMENT_KEYS)}")
+        for k, (lo, incl) in LIGAMENT_VALUES.items():
+            if k == "rest_length" and isinstance(e.get(k), str):
+                continue            # a named rest length (e.g. initial): the builder resolves it
+            number(e, k, path, lo, strict=not incl)
+        if "enabled" in e and not isinstance(e["enabled"], bool):
+            fail(f"{path}.enabled", f"found {e['enabled']!r}; expected true or false")
+    if problems:
+        raise SpecError(problems)
