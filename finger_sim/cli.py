@@ -1,8 +1,10 @@
 """finger-sim command line: run, validate, make-geometry, show-geometry.
 
-Exit codes: 0 success, 2 invalid input (every problem listed, no traceback), 3 the
-simulation diverged (partial results and run.json kept), 130 interrupted by Ctrl-C,
-143 terminated by SIGTERM (129 SIGHUP); partial results kept, run.json status "interrupted".
+Exit codes: 0 success, 1 failed (an internal error, shown with its traceback, partial results
+kept; or a check: estimate-ligaments' fixed-point check, a sweep's unfinished variants),
+2 invalid input (every problem listed, no traceback), 3 the simulation diverged (partial
+results and run.json kept), 130 interrupted by Ctrl-C, 143 terminated by SIGTERM (129
+SIGHUP); partial results kept, run.json status "interrupted".
 """
 from __future__ import annotations
 
@@ -25,18 +27,21 @@ from .runner import (EXIT_DIVERGED, EXIT_FAILED, EXIT_INTERRUPTED, EXIT_INVALID,
 EXAMPLES = """examples:
   finger-sim run examples/socket.yaml --out out/socket
   finger-sim validate examples/socket.yaml
-  finger-sim make-geometry --out meshes
+  finger-sim make-geometry --out my_meshes
   finger-sim show-geometry --meshes meshes --out geometry_views
 
-exit codes: 0 ok, 2 invalid input, 3 simulation diverged, 130/143 interrupted
+exit codes: 0 ok, 1 failed (internal error; estimates not a fixed point; sweep variants
+  unfinished), 2 invalid input, 3 simulation diverged, 130/143 interrupted
 """
 RUN_EXAMPLE = """example:
   finger-sim run examples/socket.yaml --out out/socket
-  finger-sim run examples/socket.yaml --out out/short --t-end 0.1 --quiet
+  finger-sim run examples/socket.yaml --out out/short --t-end 0.01 --quiet
 
 writes OUT/timeseries.csv (one row per output sample, flushed as it is made) and
-OUT/run.json (status running -> finished | diverged | interrupted | failed).
-exit codes: 0 finished, 2 invalid input, 3 diverged, 130 Ctrl-C, 143 SIGTERM
+OUT/run.json (status running -> finished | diverged | interrupted | failed); a finger
+protocol also writes summary.json, params_used.yaml and its figures (PNG).
+exit codes: 0 finished, 1 failed (internal error, or a protocol's check), 2 invalid input,
+  3 diverged, 130 Ctrl-C, 143 SIGTERM
 """
 VALIDATE_EXAMPLE = """example:
   finger-sim validate examples/socket.yaml
@@ -44,7 +49,7 @@ VALIDATE_EXAMPLE = """example:
 lists every problem as FILE:LINE: FIELD: found ...; expected ... and exits with 2
 """
 GEOMETRY_EXAMPLES = {
-    "make-geometry": "example:\n  finger-sim make-geometry --out meshes --resolution 24\n",
+    "make-geometry": "example:\n  finger-sim make-geometry --out my_meshes --resolution 24\n",
     "show-geometry": "example:\n  finger-sim show-geometry --meshes meshes --out geometry_views\n",
 }
 
@@ -93,8 +98,15 @@ def cmd_validate(args) -> int:
     bad = []
     for f in args.files:
         try:
+            data = read_yaml(f)[0]
+            if isinstance(data, dict) and "base" in data and "bodies" not in data:
+                # a sweep file: its base and every variant's edits are checked
+                from .sweep import load_sweep
+                sw = load_sweep(f)
+                print(f"{f}: valid sweep ({len(sw.variants)} variants of {sw.base})")
+                continue
             # a finger parameter file (params/finger.yaml) is checked as the scene it builds
-            spec = validate_scene(load_finger(f), str(f)) if is_finger_params(read_yaml(f)[0]) else load_scene(f)
+            spec = validate_scene(load_finger(f), str(f)) if is_finger_params(data) else load_scene(f)
         except SpecError as exc:
             bad.append(exc)
             continue
@@ -124,11 +136,15 @@ def build_parser(geometry: bool = True) -> argparse.ArgumentParser:
                        epilog=RUN_EXAMPLE, formatter_class=raw)
     r.add_argument("scene", help="scene YAML file")
     r.add_argument("--out", required=True, help="output folder (created if needed)")
-    r.add_argument("--t-end", type=positive_seconds, default=None, help="simulated time, s (default: from the YAML)")
+    r.add_argument("--t-end", type=positive_seconds, default=None,
+                   help="simulated time, s (default: the scene YAML's integrator.t_end; a finger "
+                        "protocol's own, e.g. the flexion's drive ramp)")
     r.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
     r.add_argument("--protocol", default=None,
-                   help="finger protocol (flexion, rest, estimate-ligaments, ...; default flexion for a "
-                        "finger parameter file)")
+                   help="finger protocol: flexion (the default for a finger parameter file), rest, "
+                        "estimate-ligaments, force-hold, pcl-dorsal-cut, orl-sweep; analyses of a flexion "
+                        "(--from DIR, else one is simulated): acl-length, fha, moment-arms, coordination, "
+                        "force-angle, palmar-plate, critical-angle-2d, joint-moments")
     r.add_argument("--overlay", action="append", default=[], metavar="FILE",
                    help="YAML overlay merged over the finger parameters (repeatable)")
     r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
@@ -137,11 +153,12 @@ def build_parser(geometry: bool = True) -> argparse.ArgumentParser:
                    help="analyse the flexion run saved in DIR instead of simulating again")
     _add_verbose(r, top=False)
     r.set_defaults(func=cmd_run)
-    v = sub.add_parser("validate", help="check YAML scene files and list every problem",
-                       description="Check scene files (keys, types, ranges, references, mesh files) "
-                                   "and list every problem at once.",
+    v = sub.add_parser("validate", help="check scene, finger parameter or sweep YAML files; list every problem",
+                       description="Check scene files (keys, types, ranges, references, mesh files), finger "
+                                   "parameter files (and the scene they build) or sweep files (their base and "
+                                   "every variant's edits) and list every problem at once.",
                        epilog=VALIDATE_EXAMPLE, formatter_class=raw)
-    v.add_argument("files", nargs="+", metavar="FILE", help="scene YAML file(s)")
+    v.add_argument("files", nargs="+", metavar="FILE", help="scene, finger parameter or sweep YAML file(s)")
     _add_verbose(v, top=False)
     v.set_defaults(func=cmd_validate)
     from .viz.commands import add_subcommands as add_viz_subcommands

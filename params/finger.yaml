@@ -1,7 +1,8 @@
 # The default finger model (left third digit): MODEL.md sections 1-4.
 # Units: mm, N, s, g/cm^3, degrees. K in N (= E_inf * width * thickness), eps_star as a
-# fraction (the reference table's 36.0 % is 0.360). Rest lengths default to the length at
-# the assembled extended pose until `estimate-ligaments` (MODEL.md sec. 3) writes them.
+# fraction (the reference table's 36.0 % is 0.360). Rest lengths and eps* come from
+# `estimates:` (the estimate-ligaments output, MODEL.md sec. 3) where it gives them, else from
+# `rest_lengths:` (mode range below).
 name: finger
 meshes: ../meshes
 density:
@@ -19,7 +20,7 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # position_tol: Newton stops once its update moves every body < 2e-5 mm / rad (0.02 N at K = 1000
 # N/mm, below the faceted contact force's own kinks; 35 % fewer force evaluations than 1e-6).
 # max_newton 5, grow_newton 3: on the faceted force a step that needs more than 5 iterations
-# rarely converges, so it is cut short and retried at dt / 4 (4, 5, 6 measured: 6.4k, 6.1k, 6.2k
+# rarely converges, so it is cut short and retried at a smaller dt (4, 5, 6 measured: 6.4k, 6.1k, 6.2k
 # evaluation-equivalents, the mean of four initial dt), and dt grows only after a step that
 # took <= 3; cache_margin 0.05 mm: each pair re-descends its trees once it moved 0.05 mm
 # (contact time of a flexion 15.3 s; 0.01: 21.9 s, 0.03: 17.4 s, 0.1: 16.6 s; same results).
@@ -60,6 +61,10 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # Looser is not free: residual_tol 4, or stopping Newton at the first non-descent within
 # stall_tol, sent some runs down the other branch too. (That branch is the DIP plate catching,
 # and a change to the force's last bits alone reaches it now and then: README.)
+# The counts above were measured as each setting was chosen; with today's kernels and meshes
+# the default flexion takes about 2,500 force evaluations and 3-5 s (benchmarks/flexion.py).
+# t_end is a plain scene's end: the finger protocols set their own (the flexion's is its
+# drive ramp's end).
 integrator: {dt: 1.0e-4, dt_max: 1.0e-2, theta: 1.0, t_end: 2.0, output_dt: 0.02, position_tol: 2.0e-5,
              max_newton: 5, grow_newton: 3, cache_margin: 0.05, jacobian: hybrid, stiffness_every: 1,
              contact_stiffness: analytic, residual_tol: 2.0, dt_force: 2.0e-4, no_descent: fail, retry_shrink: 2, stall_tol: 4.0,

@@ -1,7 +1,7 @@
 #!/usr/bin/env python
 """Generate the parametric bone geometry (meshes/*.stl, landmarks, assembly.yaml).
 
-    python scripts/make_geometry.py [--params params/geometry.yaml] [--out meshes] [--resolution 48]
+    python scripts/make_geometry.py [--params params/geometry.yaml] --out DIR [--resolution 48]
 """
 import sys
 from pathlib import Path

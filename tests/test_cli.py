@@ -91,7 +91,24 @@ def test_validate_checks_a_finger_file_as_the_scene_it_builds(tmp_path, capsys):
     f = tmp_path / "cut.yaml"    # a finger file with a typo: its own key is named
     f.write_text(bad.read_text().replace("plate_force:", "plate_forse:").replace("../meshes", str(root / "meshes")))
     assert main(["validate", str(f)]) == 2
-    assert "plate_forse" in capsys.readouterr().err
+    line = next(i for i, s in enumerate(f.read_text().splitlines(), 1) if s.startswith("plate_forse:"))
+    assert f"{f}:{line}: plate_forse: unknown key; expected one of [" in capsys.readouterr().err
+
+
+def test_validate_checks_a_sweep_file_with_its_variants(tmp_path, capsys):
+    assert main(["validate", str(ROOT / "examples" / "orl_sweep.yaml")]) == 0
+    assert "orl_sweep.yaml: valid sweep (6 variants of " in capsys.readouterr().out
+    f = tmp_path / "bad_sweep.yaml"
+    f.write_text(f"base: {ROOT / 'params' / 'finger.yaml'}\nvariants:\n  - name: a\n    set: [contact.stiffnes=2]\n")
+    assert main(["validate", str(f)]) == 2
+    assert "stiffnes" in capsys.readouterr().err
+
+
+def test_make_geometry_needs_an_output_folder(capsys):
+    # no default: the shipped meshes/ is only replaced when asked for
+    with pytest.raises(SystemExit) as ei:
+        main(["make-geometry"])
+    assert ei.value.code == 2 and "--out" in capsys.readouterr().err
 
 
 def test_validate_lists_every_problem_without_traceback(tmp_path, capsys):

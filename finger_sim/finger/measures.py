@@ -107,8 +107,7 @@ class FingerMeasures:
                 self._ref = (sim.ev.joint_pos[self.slide] if self.slide >= 0 else 0.0, dip, pip)
             exc = (sim.ev.joint_pos[self.slide] - self._ref[0]) if self.slide >= 0 else 0.0
             out.update({"excursion_mm": exc, "excursion_pip_mm": self._ref[2] - pip,
-                        "excursion_dip_mm": self._ref[1] - dip,
-                        "fdp_force_N": float(sim.ev.elem_tension[self.fdp])})
+                        "excursion_dip_mm": self._ref[1] - dip})
         for j, (p, d) in {"pip": ("pp", "mp"), "dip": ("mp", "dp")}.items():
             f, a, r = joint_angles(rot[p], rot[d])
             out.update({f"{j}_flexion_deg": f, f"{j}_abduction_deg": a, f"{j}_rotation_deg": r})

@@ -20,7 +20,11 @@ def add_subcommands(sub) -> None:
     """Register make-geometry and show-geometry on an argparse subparsers object."""
     p = sub.add_parser("make-geometry", help="generate the parametric bone meshes, landmarks and assembly")
     p.add_argument("--params", default=str(DEFAULT_PARAMS), help="geometry YAML (default params/geometry.yaml)")
-    p.add_argument("--out", default=str(DEFAULT_OUT), help="output folder (default meshes/)")
+    # no default: meshes/ holds the shipped set, and other manifold3d / trimesh versions
+    # triangulate the same shapes differently (README), so overwriting it is a choice
+    p.add_argument("--out", required=True,
+                   help="output folder (meshes/ replaces the shipped set; e.g. my_meshes, then "
+                        "--set meshes=../my_meshes)")
     p.add_argument("--resolution", type=int, default=None, help="segments per circle (overrides the YAML)")
     p.set_defaults(func=_make)
     q = sub.add_parser("show-geometry", help="PNG views of a mesh folder with labelled landmarks")
