@@ -85,3 +85,15 @@ def test_the_cli_reports_them_as_invalid_input(params, capsys):
     err = capsys.readouterr().err
     assert code == 2 and "invalid input (2 problem(s))" in err
     assert "--set density=heavy: density: found 'heavy'; expected a mapping of bone, plate, slider" in err
+
+
+def test_protocol_settings_are_checked_against_what_each_protocol_reads(params):
+    from finger_sim.finger.check import PROTOCOL_OPTIONS
+    from finger_sim.protocols import _registry
+    assert set(PROTOCOL_OPTIONS) == set(_registry())      # every protocol, no other
+    got = problems(params, sets=["protocols.estimate-ligaments.max_itr=0", "protocols.flexon.rate=2",
+                                 "protocols.flexion.rate=2"])
+    assert got[0].startswith("--set protocols.flexon.rate=2: protocols.flexon: unknown key; expected one of [")
+    assert got[1].startswith("--set protocols.estimate-ligaments.max_itr=0: protocols.estimate-ligaments.max_itr: "
+                             "unknown key; expected one of ['hold_s', 'max_iter', ")
+    assert len(got) == 2

@@ -15,6 +15,24 @@ from ..spec import SpecError
 from .overlay import parse_set
 
 ANGLE_RANGE = (-90.0, 180.0)      # deg, a start pose or rest angle a joint can be put in
+# each protocol's settings (protocols.<name>.<key>), as the protocols read them
+PROTOCOL_OPTIONS = {
+    "flexion": {"rate", "end", "max_force", "max_depth", "stall_mm", "stall_deg", "max_offset"},
+    "rest": {"t_end", "tol_deg"},
+    "estimate-ligaments": {"tol", "max_iter", "hold_s", "steps", "seat_force", "start", "range", "write",
+                           "start_pose", "residual_tol"},      # the last two retired (a warning)
+    "force-hold": {"forces", "holds", "t_end", "drag"},
+    "pcl-dorsal-cut": {"dip_angle", "force", "hold_s", "t_end", "drag"},
+    "orl-sweep": {"scales", "lead_deg", "slope_range"},
+    "acl-length": {"across_plate_mm"},
+    "joint-moments": {"angles", "top"},
+    "fha": {"joints", "smooth_order", "step_deg"},
+    "moment-arms": {f"{j}_{k}" for j in ("pip", "dip") for k in ("ranges", "radius_mm", "thickness_mm")},
+    "coordination": {"range"},
+    "force-angle": {"forces", "step_deg"},
+    "palmar-plate": {"gap_tol_mm"},
+    "critical-angle-2d": {"sides", "step_deg", "theta_range"},
+}
 LIGAMENT_VALUES = {               # key: (lower bound, bound included)
     "k": (0.0, True), "eps_star": (0.0, False), "rest_length": (0.0, False),
     "damping": (0.0, True), "scale": (0.0, True)}
@@ -39,7 +57,7 @@ class _Where:
 
     def __call__(self, path: str) -> str:
         for key, text in reversed(self.sets):
-            if path == key or path.startswith(key + "."):
+            if path == key or path.startswith(key + ".") or key.startswith(path + "."):
                 return f"--set {text}"
         parts = path.split(".")
         for f, data, lines in reversed(self.overlays):
@@ -127,6 +145,8 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         number(law, "stiffness", path, 0.0, strict=True)
         number(law, "exponent", path, 0.0, strict=True)
         number(law, "damping", path, 0.0)
+    for name, o in mapping(finger, "protocols", "protocols", set(PROTOCOL_OPTIONS)).items():
+        mapping({name: o}, name, f"protocols.{name}", PROTOCOL_OPTIONS.get(name))
     from .builder import ELEMENT_KEYS, JOINT_BONES, LIGAMENT_SITES, SIDES
     entries = []
     for j, structs in mapping(finger, "ligaments", "ligaments", set(JOINT_BONES)).items():
