@@ -119,6 +119,45 @@ def test_a_plate_whose_pressed_seat_leaks_the_flood_is_seated_where_it_holds(tmp
     sim.advance_to(2e-3)                      # and it simulates on from there
 
 
+def test_a_pressed_seat_whose_flood_leaks_falls_back_to_the_clear_one(tmp_path, monkeypatch):
+    """The fallback itself, made to happen: the same regenerated meshes and pose (a grazing PIP
+    plate, so the seat is pressed into the head), with the builder's kernel check told that
+    every pose overlapping by more than 1e-5 mm^3 leaks its flood. The plate is then seated clear of the head
+    (CSG overlap <= 1e-6 mm^3, the seat's clear test) and the pose still simulates."""
+    import trimesh
+    from finger_sim.contact import volume
+    from finger_sim.finger import builder
+    from finger_sim.geometry.parametric import make_geometry
+    from finger_sim.quat import quat_to_mat
+    from finger_sim.simulate import Simulation
+    make_geometry(FINGER.parent / "geometry.yaml", tmp_path)
+    real, leaked = volume.overlap_pieces, []
+
+    def leaky(A, B, R, t, grid_n, out, diag, *rest):
+        n, status = real(A, B, R, t, grid_n, out, diag, *rest)
+        if n > 0 and out[:n, 0].sum() > 1e-5:      # pressed (the clear seat reads < 1e-6)
+            leaked.append(out[:n, 0].sum())
+            return n, volume.STATUS_DEEP
+        return n, status
+    monkeypatch.setattr(volume, "overlap_pieces", leaky)
+    monkeypatch.setattr(builder, "_SEATS", {})          # seats are kept per process
+    scene = load_finger(FINGER, sets=[f"meshes={tmp_path}", "pose.pip=95", "pose.dip=70"])
+    assert leaked and max(leaked) < 1e-2                 # a pressed seat was tried and refused
+
+    def posed(name):
+        b = scene["bodies"][name]
+        M = np.eye(4)
+        M[:3, :3] = quat_to_mat(np.array(b["quaternion"], float))
+        M[:3, 3] = b["position"]
+        return trimesh.load(b["mesh"]["file"]).apply_transform(M)
+    both = trimesh.boolean.intersection([posed("vp_pip"), posed("pp")], engine="manifold")
+    assert both.volume <= 1e-6
+    monkeypatch.setattr(volume, "overlap_pieces", real)
+    sim = Simulation(compile_scene(validate_scene(scene, str(FINGER))))
+    assert np.all(sim.ev.pair_status == 0)
+    sim.advance_to(2e-3)
+
+
 def test_unknown_landmark_is_a_clear_error(tmp_path):
     data, _ = read_yaml(FINGER)
     data["meshes"] = str(FINGER.parent.parent / "meshes")

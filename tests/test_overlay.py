@@ -158,13 +158,26 @@ def test_weld_at_90_keeps_the_plate_on_its_hinge_and_off_the_head(weld):
     hinge_on_plate = world(plate, np.zeros(3))
     assert np.linalg.norm(hinge_on_plate - np.asarray(j["anchor"], float)) < 1e-6
 
-    def solid(body):
+    def solid(body, turn=0.0):     # posed, then turned by `turn` deg about the plate's hinge
         m = trimesh.load(b[body]["mesh"]["file"])
         v = m.vertices @ quat_to_mat(np.array(b[body]["quaternion"])).T + np.asarray(b[body]["position"], float)
+        if turn:
+            T = trimesh.transformations.rotation_matrix(np.radians(turn), j["axis"], j["anchor"])
+            v = v @ T[:3, :3].T + T[:3, 3]
         return mf.Manifold(mf.Mesh(vert_properties=np.asarray(v, np.float32), tri_verts=np.asarray(m.faces, np.uint32)))
 
-    v_posed = (solid(plate) ^ solid(head)).volume()
-    assert v_posed < (0.05 if weld == "pip" else 2.0), v_posed      # the DIP at 90 is past its 85 deg range
+    def overlap(turn=0.0):
+        return (solid(plate, turn) ^ solid(head)).volume()
+    v_posed = overlap()
+    if weld == "pip":
+        # seated on the head: pressed a few um (< 1e-3 mm^3), clear 1 deg back, in it 1 deg on
+        near = sorted([overlap(-1.0), overlap(1.0)])
+        assert v_posed < 1e-3 and near[0] == 0.0 and near[1] > 10 * v_posed, (v_posed, near)
+    else:
+        # the DIP at 90 is past its 85 deg range: no angle clears; the least overlap of the
+        # seat's 2 deg search (within 1 % of its neighbours')
+        assert v_posed < 1.0
+        assert v_posed <= 1.01 * min(overlap(d) for d in (-4.0, -2.0, 2.0, 4.0)), v_posed
 
 
 def test_contact_pairs_take_their_own_values_or_drop_out():
