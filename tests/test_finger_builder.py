@@ -195,14 +195,15 @@ def test_holds_pose_the_finger_and_hold_only_the_flexion():
     assert {"pip", "dip"} <= {c["name"] for c in params["contacts"]}
     m = compile_scene(validate_scene(params, str(FINGER)))
     assert np.allclose(joint_flexions(m, m.body_q0), (30.0, 15.0), atol=1e-6)
-    with pytest.raises(SpecError, match=r"holds\.pip: expected \{angle: degrees\}"):
+    with pytest.raises(SpecError, match=r"holds\.pip: found 'open'; expected \{angle: degrees\}"):
         load_finger(FINGER, sets=["holds.pip=open"])
-    for bad in ("holds.pip.angl=30", "holds.pip.angle=true"):
-        with pytest.raises(SpecError, match=r"holds\.pip: expected \{angle: degrees\}"):
-            load_finger(FINGER, sets=[bad])
-    with pytest.raises(SpecError, match=r"holds\.mcp: expected pip or dip"):
+    with pytest.raises(SpecError, match=r"holds\.pip: found \{'angl': 30\}; expected \{angle: degrees\}"):
+        load_finger(FINGER, sets=["holds.pip.angl=30"])
+    with pytest.raises(SpecError, match=r"holds\.pip\.angle: found True; expected a number between -90 and 180"):
+        load_finger(FINGER, sets=["holds.pip.angle=true"])
+    with pytest.raises(SpecError, match=r"holds\.mcp: unknown key; expected one of \['dip', 'pip'\]"):
         load_finger(FINGER, sets=["holds.mcp.angle=10"])
-    with pytest.raises(SpecError, match=r"welds\.mcp: expected pip or dip"):
+    with pytest.raises(SpecError, match=r"welds\.mcp: unknown key; expected one of \['dip', 'pip'\]"):
         load_finger(FINGER, sets=["welds.mcp.angle=10"])
-    with pytest.raises(SpecError, match=r"holds\.pip: expected pip or dip, not also welded"):
+    with pytest.raises(SpecError, match=r"holds\.pip: the joint is also welded; expected a weld or a hold, not both"):
         load_finger(FINGER, sets=["welds.pip.angle=30", "holds.pip.angle=30"])

@@ -97,3 +97,17 @@ def test_protocol_settings_are_checked_against_what_each_protocol_reads(params):
     assert got[1].startswith("--set protocols.estimate-ligaments.max_itr=0: protocols.estimate-ligaments.max_itr: "
                              "unknown key; expected one of ['hold_s', 'max_iter', ")
     assert len(got) == 2
+
+
+def test_hinge_drive_plate_force_and_welds(params):
+    got = problems(params, sets=["hinge.stifness=1", "drive.ramp.rate=0", "plate_force=-1",
+                                 "welds.pip.angle=abc", "holds.pip.angle=30", "drive.type=pull"])
+    assert got == [
+        "--set hinge.stifness=1: hinge.stifness: unknown key; expected one of "
+        "['damping', 'rotational_damping', 'rotational_stiffness', 'stiffness']",
+        "--set plate_force=-1: plate_force: found -1; expected a number >= 0",
+        "--set welds.pip.angle=abc: welds.pip.angle: found 'abc'; expected a number between -90 and 180",
+        "--set holds.pip.angle=30: holds.pip: the joint is also welded; expected a weld or a hold, not both",
+        "--set drive.type=pull: drive.type: found 'pull'; expected displacement or force",
+        "--set drive.ramp.rate=0: drive.ramp.rate: found 0; expected a number > 0",
+    ]

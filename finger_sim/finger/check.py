@@ -135,6 +135,30 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         number(rng, j, "rest_lengths.range", 0.0, strict=True)
     if "steps" in rl and not (isinstance(rl["steps"], int) and not isinstance(rl["steps"], bool) and rl["steps"] >= 1):
         fail("rest_lengths.steps", f"found {rl['steps']!r}; expected an integer >= 1")
+    hinge = mapping(finger, "hinge", "hinge", {"stiffness", "rotational_stiffness", "damping", "rotational_damping"})
+    for k in ("stiffness", "rotational_stiffness"):
+        number(hinge, k, "hinge", 0.0, strict=True)
+    for k in ("damping", "rotational_damping"):
+        number(hinge, k, "hinge", 0.0)
+    number(finger, "plate_force", "", 0.0)
+    number(finger, "load_ramp_s", "", 0.0, strict=True)
+    for key in ("welds", "holds"):
+        for j, w in mapping(finger, key, key, {"pip", "dip"}).items():
+            if not isinstance(w, dict) or set(w) - {"angle"}:
+                fail(f"{key}.{j}", f"found {w!r}; expected {{angle: degrees}}")
+            else:
+                number(w, "angle", f"{key}.{j}", ANGLE_RANGE[0], hi=ANGLE_RANGE[1])
+            if key == "holds" and j in (finger.get("welds") or {}):
+                fail(f"holds.{j}", "the joint is also welded; expected a weld or a hold, not both")
+    drive = mapping(finger, "drive", "drive", {"type", "ramp", "table", "value"})
+    if drive.get("type", "displacement") not in ("displacement", "force"):
+        fail("drive.type", f"found {drive['type']!r}; expected displacement or force")
+    ramp = mapping(drive, "ramp", "drive.ramp", {"rate", "start_time", "start", "end"})
+    number(ramp, "rate", "drive.ramp", 0.0, strict=True)
+    number(ramp, "start_time", "drive.ramp", 0.0)
+    for k in ("start", "end"):
+        number(ramp, k, "drive.ramp")
+    number(drive, "value", "drive")
     est = finger.get("estimates")
     if est is not None and not isinstance(est, str):
         fail("estimates", f"found {est!r}; expected a file name beside the params file, or null")
