@@ -103,6 +103,8 @@ def cmd_validate(args) -> int:
                 # a sweep file: its base and every variant's edits are checked
                 from .sweep import load_sweep
                 sw = load_sweep(f)
+                if not sw.finger:
+                    load_scene(sw.base)     # a scene base: checked as a scene (finger ones are, per variant)
                 print(f"{f}: valid sweep ({len(sw.variants)} variants of {sw.base})")
                 continue
             # a finger parameter file (params/finger.yaml) is checked as the scene it builds

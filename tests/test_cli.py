@@ -99,9 +99,18 @@ def test_validate_checks_a_sweep_file_with_its_variants(tmp_path, capsys):
     assert main(["validate", str(ROOT / "examples" / "orl_sweep.yaml")]) == 0
     assert "orl_sweep.yaml: valid sweep (6 variants of " in capsys.readouterr().out
     f = tmp_path / "bad_sweep.yaml"
-    f.write_text(f"base: {ROOT / 'params' / 'finger.yaml'}\nvariants:\n  - name: a\n    set: [contact.stiffnes=2]\n")
+    f.write_text(f"base: {ROOT / 'params' / 'finger.yaml'}\nvariants:\n  cut_a: {{set: [contact.stiffnes=2]}}\n")
     assert main(["validate", str(f)]) == 2
-    assert "stiffnes" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "cut_a" in err and "contact.stiffnes" in err, err
+    # a sweep over a plain scene: the scene is checked too
+    bad = tmp_path / "bad_scene.yaml"
+    bad.write_text(SOCKET.read_text().replace("density: 1.9", "density: abc"))
+    assert "density: abc" in bad.read_text()
+    g = tmp_path / "scene_sweep.yaml"
+    g.write_text(f"base: {bad.name}\nvariants:\n  a: {{t_end: 0.01}}\n")
+    assert main(["validate", str(g)]) == 2
+    assert "bodies.ball.density" in capsys.readouterr().err
 
 
 def test_make_geometry_needs_an_output_folder(capsys):

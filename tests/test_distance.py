@@ -88,3 +88,20 @@ def test_crossing_surfaces_are_at_distance_zero(torus, ball):
     Q = np.array([[0.2, 0.2, -1.0], [0.2, 0.2, 1.0], [5.0, 5.0, 0.0]])
     assert triangle_distance(P, Q) == 0.0
     assert triangle_distance(P, Q + [0.0, 0.0, 1.5]) == pytest.approx(0.5)
+
+
+def test_flat_triangles_are_their_edges():
+    """A triangle with two coincident corners, or collinear ones, has no face: its distance is
+    its edges' (the face terms would divide 0 by 0)."""
+    Q = np.array([[0.5, 1.0, 0.0], [0.5, 2.0, 0.0], [0.6, 1.0, 1.0]])
+    for P in (np.array([[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]),
+              np.array([[0.0, 0.0, 0.0], [0.5, 0.0, 0.0], [1.0, 0.0, 0.0]])):
+        assert triangle_distance(P, Q) == pytest.approx(1.0, rel=1e-12)     # (0.5, 0, 0) to (0.5, 1, 0)
+        assert triangle_distance(Q, P) == pytest.approx(1.0, rel=1e-12)
+    # a mesh carrying such a face: the distance is still every triangle pair's least
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    a = ContactMesh(box.vertices, np.vstack([box.faces, [[0, 0, 1]]]))
+    b = ContactMesh.from_trimesh(trimesh.creation.icosphere(subdivisions=1, radius=0.3))
+    t = np.array([0.2, 0.1, 1.4])
+    d, _, _ = surface_distance(a.arrays(), b.arrays(), np.eye(3), t, -1, -1)
+    assert d == pytest.approx(brute_distance(a, b, np.eye(3), t), rel=1e-12)

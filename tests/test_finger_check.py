@@ -55,7 +55,7 @@ def test_every_bad_field_is_listed_at_its_line(params):
         f"{f}:{line_of(params, 'pose:')}: pose.pip: found 300; expected a number between -90 and 180",
         f"{f}:{line_of(params, 'pose:')}: pose.dip: found 'abc'; expected a number between -90 and 180",
         f"{f}:{line_of(params, 'orl:')}: orl.ulner: unknown key; expected one of ['radial', 'ulnar']",
-        f"{f}:{line_of(params, '    pcl_dorsal:')}: ligaments.pip.pcl_dorsal.ulnar.k: found -306; expected a number >= 0",
+        f"{f}:{line_of(params, '    pcl_dorsal:')}: ligaments.pip.pcl_dorsal.ulnar.k: found -306; expected a number > 0",
     ]
 
 
@@ -111,3 +111,19 @@ def test_hinge_drive_plate_force_and_welds(params):
         "--set drive.type=pull: drive.type: found 'pull'; expected displacement or force",
         "--set drive.ramp.rate=0: drive.ramp.rate: found 0; expected a number > 0",
     ]
+
+
+def test_nulls_the_builder_has_no_default_for_and_malformed_pairs(params):
+    got = problems(params, sets=["mass_scale=null", "density.bone=null", "contact.pairs=[knee]",
+                                 "ligaments.pip.pcl_dorsal.ulnar.k=0"])
+    assert got == [
+        "--set density.bone=null: density.bone: found None; expected a number > 0",
+        "--set mass_scale=null: mass_scale: found None; expected a number > 0",
+        "--set contact.pairs=[knee]: contact.pairs: found ['knee']; expected a mapping of dip, pip, vp_dip, vp_pip",
+        "--set ligaments.pip.pcl_dorsal.ulnar.k=0: ligaments.pip.pcl_dorsal.ulnar.k: found 0; expected a number > 0",
+    ]
+    assert problems(params, sets=["density=null", "contact=null"]) == [
+        "--set density=null: density: found None; expected a mapping of bone, plate, slider",
+        "--set contact=null: contact: found None; expected a mapping"]
+    # where the builder reads null as "none given", null passes
+    assert load_params(params, sets=["pose=null", "hinge=null", "welds=null", "orl.ulnar=null"])["pose"] is None

@@ -101,24 +101,41 @@ def _edge_pierces(px, py, pz, qx, qy, qz, ax, ay, az, bx, by, bz, cx, cy, cz):
     return o == 3 or o == -3
 
 
+@njit(cache=True, inline="always")
+def _flat(T):
+    """Whether triangle T (3, 3) has (to rounding) no area: its corners collinear or two of
+    them coincident. Its edges then stand for it (nothing is nearer to its face than to them)."""
+    e1x, e1y, e1z = T[1, 0] - T[0, 0], T[1, 1] - T[0, 1], T[1, 2] - T[0, 2]
+    e2x, e2y, e2z = T[2, 0] - T[0, 0], T[2, 1] - T[0, 1], T[2, 2] - T[0, 2]
+    nx = e1y * e2z - e1z * e2y
+    ny = e1z * e2x - e1x * e2z
+    nz = e1x * e2y - e1y * e2x
+    n2 = nx * nx + ny * ny + nz * nz
+    return n2 <= 1e-24 * (e1x * e1x + e1y * e1y + e1z * e1z) * (e2x * e2x + e2y * e2y + e2z * e2z)
+
+
 @njit(cache=True)
 def triangle_distance(P, Q):
     """Distance between triangles P (3, 3) and Q (3, 3) (rows are corners); 0 if they meet."""
     best = 1e300
+    flatP = _flat(P)
+    flatQ = _flat(Q)
     for i in range(3):
         j = (i + 1) % 3
         for k in range(3):
             m = (k + 1) % 3
             best = min(best, _segment_distance2(P[i, 0], P[i, 1], P[i, 2], P[j, 0], P[j, 1], P[j, 2],
                                                 Q[k, 0], Q[k, 1], Q[k, 2], Q[m, 0], Q[m, 1], Q[m, 2]))
-        best = min(best, _point_triangle_distance2(P[i, 0], P[i, 1], P[i, 2], Q[0, 0], Q[0, 1], Q[0, 2],
-                                                   Q[1, 0], Q[1, 1], Q[1, 2], Q[2, 0], Q[2, 1], Q[2, 2]))
-        best = min(best, _point_triangle_distance2(Q[i, 0], Q[i, 1], Q[i, 2], P[0, 0], P[0, 1], P[0, 2],
-                                                   P[1, 0], P[1, 1], P[1, 2], P[2, 0], P[2, 1], P[2, 2]))
-        if _edge_pierces(P[i, 0], P[i, 1], P[i, 2], P[j, 0], P[j, 1], P[j, 2], Q[0, 0], Q[0, 1], Q[0, 2],
-                         Q[1, 0], Q[1, 1], Q[1, 2], Q[2, 0], Q[2, 1], Q[2, 2]) or \
-                _edge_pierces(Q[i, 0], Q[i, 1], Q[i, 2], Q[j, 0], Q[j, 1], Q[j, 2], P[0, 0], P[0, 1], P[0, 2],
-                              P[1, 0], P[1, 1], P[1, 2], P[2, 0], P[2, 1], P[2, 2]):
+        if not flatQ:
+            best = min(best, _point_triangle_distance2(P[i, 0], P[i, 1], P[i, 2], Q[0, 0], Q[0, 1], Q[0, 2],
+                                                       Q[1, 0], Q[1, 1], Q[1, 2], Q[2, 0], Q[2, 1], Q[2, 2]))
+        if not flatP:
+            best = min(best, _point_triangle_distance2(Q[i, 0], Q[i, 1], Q[i, 2], P[0, 0], P[0, 1], P[0, 2],
+                                                       P[1, 0], P[1, 1], P[1, 2], P[2, 0], P[2, 1], P[2, 2]))
+        if (not flatQ and _edge_pierces(P[i, 0], P[i, 1], P[i, 2], P[j, 0], P[j, 1], P[j, 2], Q[0, 0], Q[0, 1],
+                                        Q[0, 2], Q[1, 0], Q[1, 1], Q[1, 2], Q[2, 0], Q[2, 1], Q[2, 2])) or \
+                (not flatP and _edge_pierces(Q[i, 0], Q[i, 1], Q[i, 2], Q[j, 0], Q[j, 1], Q[j, 2], P[0, 0], P[0, 1],
+                                             P[0, 2], P[1, 0], P[1, 1], P[1, 2], P[2, 0], P[2, 1], P[2, 2])):
             return 0.0
     return math.sqrt(best)
 
@@ -189,9 +206,9 @@ def _plane_bound(T, U):
     nx = (T[1, 1] - T[0, 1]) * (T[2, 2] - T[0, 2]) - (T[1, 2] - T[0, 2]) * (T[2, 1] - T[0, 1])
     ny = (T[1, 2] - T[0, 2]) * (T[2, 0] - T[0, 0]) - (T[1, 0] - T[0, 0]) * (T[2, 2] - T[0, 2])
     nz = (T[1, 0] - T[0, 0]) * (T[2, 1] - T[0, 1]) - (T[1, 1] - T[0, 1]) * (T[2, 0] - T[0, 0])
-    n = math.sqrt(nx * nx + ny * ny + nz * nz)
-    if n == 0.0:
+    if _flat(T):        # no plane to speak of
         return 0.0
+    n = math.sqrt(nx * nx + ny * ny + nz * nz)
     lo = 1e300
     hi = -1e300
     for k in range(3):

@@ -34,7 +34,7 @@ PROTOCOL_OPTIONS = {
     "critical-angle-2d": {"sides", "step_deg", "theta_range"},
 }
 LIGAMENT_VALUES = {               # key: (lower bound, bound included)
-    "k": (0.0, True), "eps_star": (0.0, False), "rest_length": (0.0, False),
+    "k": (0.0, False), "eps_star": (0.0, False), "rest_length": (0.0, False),
     "damping": (0.0, True), "scale": (0.0, True)}
 
 
@@ -84,8 +84,8 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
     def fail(path, msg):
         problems.append(f"{where(path)}: {path}: {msg}")
 
-    def number(d, key, path, lo=None, strict=False, hi=None):
-        if key not in d or d[key] is None:
+    def number(d, key, path, lo=None, strict=False, hi=None, null_ok=False):
+        if key not in d or (d[key] is None and null_ok):
             return
         v = d[key]
         bound = "" if lo is None else (f" > {lo:g}" if strict else f" >= {lo:g}")
@@ -94,10 +94,10 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         if not _number(v) or (lo is not None and (v < lo or (strict and v == lo))) or (hi is not None and v > hi):
             fail(f"{path}.{key}" if path else key, f"found {v!r}; expected a number{bound}")
 
-    def mapping(d, key, path, keys=None):
-        v = d.get(key)
-        if v is None:
+    def mapping(d, key, path, keys=None, null_ok=True):
+        if key not in d or (d[key] is None and null_ok):
             return {}
+        v = d[key]
         if not isinstance(v, dict):
             fail(path, f"found {v!r}; expected a mapping" + (f" of {', '.join(sorted(keys))}" if keys else ""))
             return {}
@@ -118,7 +118,8 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
             fail("meshes", f"found {meshes!r}, but {folder} {what}; expected a mesh folder written by "
                            f"finger-sim make-geometry (pp/mp/dp/vp_pip/vp_dip meshes, landmarks, assembly.yaml), "
                            f"relative to {base_dir}")
-    dens = mapping(finger, "density", "density", {"bone", "plate", "slider"})
+    # null is "not given" only where the builder falls back to a default for it
+    dens = mapping(finger, "density", "density", {"bone", "plate", "slider"}, null_ok=False)
     for k in ("bone", "plate", "slider"):
         number(dens, k, "density", 0.0, strict=True)
     number(finger, "mass_scale", "", 0.0, strict=True)
@@ -129,10 +130,10 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
     if rl.get("mode", "extended") not in ("extended", "rest_pose", "range"):
         fail("rest_lengths.mode", f"found {rl['mode']!r}; expected extended, rest_pose or range")
     for j in ("pip", "dip"):
-        number(rl, j, "rest_lengths", ANGLE_RANGE[0], hi=ANGLE_RANGE[1])
+        number(rl, j, "rest_lengths", ANGLE_RANGE[0], hi=ANGLE_RANGE[1], null_ok=False)
     rng = mapping(rl, "range", "rest_lengths.range", {"pip", "dip"})
     for j in ("pip", "dip"):
-        number(rng, j, "rest_lengths.range", 0.0, strict=True)
+        number(rng, j, "rest_lengths.range", 0.0, strict=True, null_ok=False)
     if "steps" in rl and not (isinstance(rl["steps"], int) and not isinstance(rl["steps"], bool) and rl["steps"] >= 1):
         fail("rest_lengths.steps", f"found {rl['steps']!r}; expected an integer >= 1")
     hinge = mapping(finger, "hinge", "hinge", {"stiffness", "rotational_stiffness", "damping", "rotational_damping"})
@@ -162,9 +163,12 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
     est = finger.get("estimates")
     if est is not None and not isinstance(est, str):
         fail("estimates", f"found {est!r}; expected a file name beside the params file, or null")
-    contact = mapping(finger, "contact", "contact")
-    laws = [("contact", contact)] + [(f"contact.pairs.{n}", v) for n, v in (contact.get("pairs") or {}).items()
-                                     if isinstance(v, dict)]
+    contact = mapping(finger, "contact", "contact", null_ok=False)
+    pairs = mapping(contact, "pairs", "contact.pairs", {"pip", "dip", "vp_pip", "vp_dip"})
+    laws = [("contact", contact)] + [(f"contact.pairs.{n}", v) for n, v in pairs.items() if isinstance(v, dict)]
+    for n, v in pairs.items():
+        if v is not None and not isinstance(v, dict):
+            fail(f"contact.pairs.{n}", f"found {v!r}; expected a mapping of the contact law's values")
     for path, law in laws:
         number(law, "stiffness", path, 0.0, strict=True)
         number(law, "exponent", path, 0.0, strict=True)
