@@ -52,7 +52,7 @@ def _world(assembly, body, p):
 
 FINGER_KEYS = {"name", "kind", "meshes", "density", "mass_scale", "contact", "integrator", "limits",
                "plate_force", "ligaments", "orl", "fdp", "drive", "load_ramp_s", "hinge", "welds", "holds",
-               "gravity", "protocols", "fdp_force", "estimates", "pose", "rest_lengths"}
+               "gravity", "protocols", "estimates", "pose", "rest_lengths"}
 ELEMENT_KEYS = {"type", "k", "eps_star", "enabled", "scale", "rest_length", "damping"}
 
 
