@@ -3,8 +3,9 @@ at once, named as the user wrote it (`params/finger.yaml:8: density.bone: ...`, 
 `--set` edit or overlay file that gave the value), not as the generated scene calls it.
 
 The scene validator (spec.py) still checks the built scene; this catches what would make
-the builder fail or be blamed on a generated name: the mesh folder, densities, mass
-scale, start pose, rest-length mode, contact law values and each ligament entry.
+the builder fail, be ignored, or be blamed on a generated name: unknown keys, the mesh
+folder, densities, mass scale, start pose, rest lengths, contact laws, each ligament / ORL
+/ FDP entry, the plate hinge and force, welds and holds, the drive, and protocol settings.
 """
 from __future__ import annotations
 
@@ -49,16 +50,16 @@ class _Where:
         self.source = source
         self.lines = lines or {}
         self.sets = [(".".join(parse_set(s)[0]), s) for s in sets or ()]
-        self.overlays = []
-        for f in overlays or ():
-            from ..spec import read_yaml
-            data, lines = read_yaml(f)
-            self.overlays.append((str(f), data, lines))
+        self.files = list(overlays or ())
+        self.overlays = None        # read on the first problem only
 
     def __call__(self, path: str) -> str:
         for key, text in reversed(self.sets):
             if path == key or path.startswith(key + ".") or key.startswith(path + "."):
                 return f"--set {text}"
+        if self.overlays is None:
+            from ..spec import read_yaml
+            self.overlays = [(str(f), *read_yaml(f)) for f in self.files]
         parts = path.split(".")
         for f, data, lines in reversed(self.overlays):
             node = data
