@@ -80,13 +80,15 @@ def test_written_estimates_are_what_the_model_then_loads(tmp_path):
 
     params = tmp_path / "finger.yaml"
     copy_params(params)
-    ctx = Context(params, tmp_path / "out")
+    with pytest.warns(UserWarning, match="estimated_ligaments.yaml not found"):     # none written yet
+        ctx = Context(params, tmp_path / "out")
     assert ctx.params["estimates"] == "estimated_ligaments.yaml"
     target = estimate.estimates_target(ctx, True)
     assert target == tmp_path / "estimated_ligaments.yaml"
     assert estimate.estimates_target(ctx, None) is None
     assert estimate.estimates_target(ctx, str(tmp_path / "x.yaml")) == tmp_path / "x.yaml"
-    before = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]
+    with pytest.warns(UserWarning, match="estimated_ligaments.yaml not found"):
+        before = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]
     target.write_text(yaml.safe_dump({"ligaments": {"pip": {"pcl_central": {"ulnar": {
         "eps_star": 0.0123, "rest_length": 7.01}}}}}))
     after = load_params(params)["ligaments"]["pip"]["pcl_central"]["ulnar"]

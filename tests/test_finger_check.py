@@ -127,3 +127,11 @@ def test_nulls_the_builder_has_no_default_for_and_malformed_pairs(params):
         "--set contact=null: contact: found None; expected a mapping"]
     # where the builder reads null as "none given", null passes
     assert load_params(params, sets=["pose=null", "hinge=null", "welds=null", "orl.ulnar=null"])["pose"] is None
+
+
+def test_a_missing_estimates_file_is_a_warning(params):
+    (params.parent / "estimated_ligaments.yaml").unlink()
+    with pytest.warns(UserWarning, match=r"estimates: .*estimated_ligaments.yaml not found; the ligaments "
+                                         r"take the rest_lengths mode's eps\* and rest lengths"):
+        p = load_params(params)
+    assert "eps_star" in p["ligaments"]["pip"]["pcl_central"]["ulnar"]       # the table's

@@ -525,6 +525,10 @@ def load_params(path: str | Path, overlays=(), sets=()) -> dict:
         if f.exists():
             edited = apply_edits(deep_merge(data, read_yaml(f)[0]), overlays, sets)
             sources.insert(0, f)
+        else:       # a fresh copy before its first estimate-ligaments, or a misspelt name
+            import warnings
+            warnings.warn(f"{path}: estimates: {f} not found; the ligaments take the rest_lengths "
+                          "mode's eps* and rest lengths", stacklevel=2)
     check_params(edited, str(path), Path(path).parent, lines, sources, sets)
     return edited
 
