@@ -135,3 +135,9 @@ def test_a_missing_estimates_file_is_a_warning(params):
                                          r"take the rest_lengths mode's eps\* and rest lengths"):
         p = load_params(params)
     assert "eps_star" in p["ligaments"]["pip"]["pcl_central"]["ulnar"]       # the table's
+
+
+def test_an_integer_too_large_for_a_float_is_a_problem_not_a_crash(params):
+    [p] = problems(params, sets=["mass_scale=1" + "0" * 400])
+    assert p.startswith("--set mass_scale=1000") and ": mass_scale: found 1000" in p
+    assert p.endswith("0; expected a number > 0") and "..." in p       # the value shown shortened

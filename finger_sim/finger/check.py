@@ -9,10 +9,9 @@ folder, densities, mass scale, start pose, rest lengths, contact laws, each liga
 """
 from __future__ import annotations
 
-import math
 from pathlib import Path
 
-from ..spec import SpecError
+from ..spec import SpecError, _Checker, _is_number, _show, read_yaml
 from .overlay import parse_set
 
 ANGLE_RANGE = (-90.0, 180.0)      # deg, a start pose or rest angle a joint can be put in
@@ -39,16 +38,11 @@ LIGAMENT_VALUES = {               # key: (lower bound, bound included)
     "damping": (0.0, True), "scale": (0.0, True)}
 
 
-def _number(v) -> bool:
-    return isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v)
-
-
 class _Where:
     """Where a field's value came from: the last --set or overlay that gave it, else the file."""
 
     def __init__(self, source: str, lines: dict, overlays, sets):
-        self.source = source
-        self.lines = lines or {}
+        self.file = _Checker(source, lines)       # its line_of: the field's line, or its parent's
         self.sets = [(".".join(parse_set(s)[0]), s) for s in sets or ()]
         self.files = list(overlays or ())
         self.overlays = None        # read on the first problem only
@@ -58,23 +52,22 @@ class _Where:
             if path == key or path.startswith(key + ".") or key.startswith(path + "."):
                 return f"--set {text}"
         if self.overlays is None:
-            from ..spec import read_yaml
-            self.overlays = [(str(f), *read_yaml(f)) for f in self.files]
+            self.overlays = [(data, _Checker(str(f), lines)) for f in self.files for data, lines in [read_yaml(f)]]
         parts = path.split(".")
-        for f, data, lines in reversed(self.overlays):
+        for data, file in reversed(self.overlays):
             node = data
             for p in parts:
                 if not isinstance(node, dict) or p not in node:
                     break
                 node = node[p]
             else:
-                return f"{f}:{lines[path]}" if path in lines else f
-        p = path
-        while p:
-            if p in self.lines:
-                return f"{self.source}:{self.lines[p]}"
-            p = p.rpartition(".")[0]
-        return self.source
+                return _at(file, path)
+        return _at(self.file, path)
+
+
+def _at(file: _Checker, path: str) -> str:
+    line = file.line_of(path)
+    return f"{file.source}:{line}" if line else file.source
 
 
 def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays=(), sets=()) -> None:
@@ -92,15 +85,15 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         bound = "" if lo is None else (f" > {lo:g}" if strict else f" >= {lo:g}")
         if hi is not None:
             bound = f" between {lo:g} and {hi:g}"
-        if not _number(v) or (lo is not None and (v < lo or (strict and v == lo))) or (hi is not None and v > hi):
-            fail(f"{path}.{key}" if path else key, f"found {v!r}; expected a number{bound}")
+        if not _is_number(v) or (lo is not None and (v < lo or (strict and v == lo))) or (hi is not None and v > hi):
+            fail(f"{path}.{key}" if path else key, f"found {_show(v)}; expected a number{bound}")
 
     def mapping(d, key, path, keys=None, null_ok=True):
         if key not in d or (d[key] is None and null_ok):
             return {}
         v = d[key]
         if not isinstance(v, dict):
-            fail(path, f"found {v!r}; expected a mapping" + (f" of {', '.join(sorted(keys))}" if keys else ""))
+            fail(path, f"found {_show(v)}; expected a mapping" + (f" of {', '.join(sorted(keys))}" if keys else ""))
             return {}
         for k in sorted(set(v) - set(keys or v), key=str):
             fail(f"{path}.{k}", f"unknown key; expected one of {sorted(keys)}")
@@ -111,12 +104,12 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         fail(str(k), f"unknown key; expected one of {sorted(FINGER_KEYS)}")
     meshes = finger.get("meshes", "../meshes")
     if not isinstance(meshes, str):
-        fail("meshes", f"found {meshes!r}; expected a folder name (relative to {base_dir})")
+        fail("meshes", f"found {_show(meshes)}; expected a folder name (relative to {base_dir})")
     else:
         folder = (Path(base_dir) / meshes).resolve()
         if not (folder / "assembly.yaml").is_file():
             what = "does not exist" if not folder.exists() else "has no assembly.yaml"
-            fail("meshes", f"found {meshes!r}, but {folder} {what}; expected a mesh folder written by "
+            fail("meshes", f"found {_show(meshes)}, but {folder} {what}; expected a mesh folder written by "
                            f"finger-sim make-geometry (pp/mp/dp/vp_pip/vp_dip meshes, landmarks, assembly.yaml), "
                            f"relative to {base_dir}")
     # null is "not given" only where the builder falls back to a default for it
@@ -129,14 +122,14 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         number(pose, j, "pose", *ANGLE_RANGE[:1], hi=ANGLE_RANGE[1])
     rl = mapping(finger, "rest_lengths", "rest_lengths", {"mode", "pip", "dip", "range", "steps"})
     if rl.get("mode", "extended") not in ("extended", "rest_pose", "range"):
-        fail("rest_lengths.mode", f"found {rl['mode']!r}; expected extended, rest_pose or range")
+        fail("rest_lengths.mode", f"found {_show(rl['mode'])}; expected extended, rest_pose or range")
     for j in ("pip", "dip"):
         number(rl, j, "rest_lengths", ANGLE_RANGE[0], hi=ANGLE_RANGE[1], null_ok=False)
     rng = mapping(rl, "range", "rest_lengths.range", {"pip", "dip"})
     for j in ("pip", "dip"):
         number(rng, j, "rest_lengths.range", 0.0, strict=True, null_ok=False)
     if "steps" in rl and not (isinstance(rl["steps"], int) and not isinstance(rl["steps"], bool) and rl["steps"] >= 1):
-        fail("rest_lengths.steps", f"found {rl['steps']!r}; expected an integer >= 1")
+        fail("rest_lengths.steps", f"found {_show(rl['steps'])}; expected an integer >= 1")
     hinge = mapping(finger, "hinge", "hinge", {"stiffness", "rotational_stiffness", "damping", "rotational_damping"})
     for k in ("stiffness", "rotational_stiffness"):
         number(hinge, k, "hinge", 0.0, strict=True)
@@ -147,14 +140,14 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
     for key in ("welds", "holds"):
         for j, w in mapping(finger, key, key, {"pip", "dip"}).items():
             if not isinstance(w, dict) or set(w) - {"angle"}:
-                fail(f"{key}.{j}", f"found {w!r}; expected {{angle: degrees}}")
+                fail(f"{key}.{j}", f"found {_show(w)}; expected {{angle: degrees}}")
             else:
                 number(w, "angle", f"{key}.{j}", ANGLE_RANGE[0], hi=ANGLE_RANGE[1])
             if key == "holds" and j in (finger.get("welds") or {}):
                 fail(f"holds.{j}", "the joint is also welded; expected a weld or a hold, not both")
     drive = mapping(finger, "drive", "drive", {"type", "ramp", "table", "value"})
     if drive.get("type", "displacement") not in ("displacement", "force"):
-        fail("drive.type", f"found {drive['type']!r}; expected displacement or force")
+        fail("drive.type", f"found {_show(drive['type'])}; expected displacement or force")
     ramp = mapping(drive, "ramp", "drive.ramp", {"rate", "start_time", "start", "end"})
     number(ramp, "rate", "drive.ramp", 0.0, strict=True)
     number(ramp, "start_time", "drive.ramp", 0.0)
@@ -163,13 +156,13 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
     number(drive, "value", "drive")
     est = finger.get("estimates")
     if est is not None and not isinstance(est, str):
-        fail("estimates", f"found {est!r}; expected a file name beside the params file, or null")
+        fail("estimates", f"found {_show(est)}; expected a file name beside the params file, or null")
     contact = mapping(finger, "contact", "contact", null_ok=False)
     pairs = mapping(contact, "pairs", "contact.pairs", {"pip", "dip", "vp_pip", "vp_dip"})
     laws = [("contact", contact)] + [(f"contact.pairs.{n}", v) for n, v in pairs.items() if isinstance(v, dict)]
     for n, v in pairs.items():
         if v is not None and not isinstance(v, dict):
-            fail(f"contact.pairs.{n}", f"found {v!r}; expected a mapping of the contact law's values")
+            fail(f"contact.pairs.{n}", f"found {_show(v)}; expected a mapping of the contact law's values")
     for path, law in laws:
         number(law, "stiffness", path, 0.0, strict=True)
         number(law, "exponent", path, 0.0, strict=True)
@@ -182,7 +175,7 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         if structs is None:
             continue
         if not isinstance(structs, dict):
-            fail(f"ligaments.{j}", f"found {structs!r}; expected a mapping of {', '.join(sorted(LIGAMENT_SITES))}")
+            fail(f"ligaments.{j}", f"found {_show(structs)}; expected a mapping of {', '.join(sorted(LIGAMENT_SITES))}")
             continue
         for name, sides in structs.items():
             if name not in LIGAMENT_SITES:
@@ -197,7 +190,7 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         if e is None:
             continue
         if not isinstance(e, dict):
-            fail(path, f"found {e!r}; expected a mapping of {', '.join(sorted(ELEMENT_KEYS))}")
+            fail(path, f"found {_show(e)}; expected a mapping of {', '.join(sorted(ELEMENT_KEYS))}")
             continue
         for k in sorted(set(e) - ELEMENT_KEYS, key=str):
             fail(f"{path}.{k}", f"unknown key; expected one of {sorted(ELEMENT_KEYS)}")
@@ -206,6 +199,6 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
                 continue            # a named rest length (e.g. initial): the builder resolves it
             number(e, k, path, lo, strict=not incl)
         if "enabled" in e and not isinstance(e["enabled"], bool):
-            fail(f"{path}.enabled", f"found {e['enabled']!r}; expected true or false")
+            fail(f"{path}.enabled", f"found {_show(e['enabled'])}; expected true or false")
     if problems:
         raise SpecError(problems)
