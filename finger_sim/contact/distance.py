@@ -4,15 +4,15 @@ and a triangle of B (0 where their surfaces cross), for meshes as they are, conc
 A branch and bound over both OBB trees: node pairs are taken nearest first, and one is
 dropped once a lower bound on its distance (each box's distance to the other's enclosing
 box along its own axes) reaches the best triangle distance found. In a pair of leaves, a
-triangle pair is skipped when their bounding spheres, or one's corners all on one side of
-the other's plane, are that far apart. Two triangles that do not cross are nearest at an
+triangle pair is skipped when their bounding spheres, or their projections on either one's
+normal (predicates._axis_gap), are that far apart. Two triangles that do not cross are nearest at an
 edge pair or at a corner and the other's face (Ericson, Real-Time Collision Detection
 5.1.9 and 5.1.5). Distances in the meshes' unit (mm).
 
 The finger's plate-gap column (finger.measures) reads it on every output sample, starting
 from the last sample's nearest pair: the PIP plate's 528 triangles against the proximal
-phalanx's 10,264 took python-fcl's `distance` 1.8-2.5 ms, this 0.66 ms (median of a
-default flexion's 114 samples; 1.6 ms without the hint).
+phalanx's 10,264 took python-fcl's `distance` 1.9-2.5 ms, this 1.0-1.5 ms in the same
+flexion runs (medians of 114 samples; 0.66 ms replayed alone, 1.6 ms without the hint).
 """
 from __future__ import annotations
 
@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from .closest import _closest_bary
+from .predicates import _axis_gap
 
 
 @njit(cache=True, inline="always")
@@ -200,26 +201,14 @@ def _sphere(T, S):
 
 
 @njit(cache=True, inline="always")
-def _plane_bound(T, U):
-    """Lower bound on the distance of triangles T and U: U's corners' distance to T's plane,
-    when all lie on one side."""
+def _normal_gap(T, U):
+    """Lower bound on the distance of triangles T and U: their separation along T's normal
+    (any axis bounds it, so the rounding-noise normal of a flat T does too)."""
     nx = (T[1, 1] - T[0, 1]) * (T[2, 2] - T[0, 2]) - (T[1, 2] - T[0, 2]) * (T[2, 1] - T[0, 1])
     ny = (T[1, 2] - T[0, 2]) * (T[2, 0] - T[0, 0]) - (T[1, 0] - T[0, 0]) * (T[2, 2] - T[0, 2])
     nz = (T[1, 0] - T[0, 0]) * (T[2, 1] - T[0, 1]) - (T[1, 1] - T[0, 1]) * (T[2, 0] - T[0, 0])
-    if _flat(T):        # no plane to speak of
-        return 0.0
-    n = math.sqrt(nx * nx + ny * ny + nz * nz)
-    lo = 1e300
-    hi = -1e300
-    for k in range(3):
-        s = (nx * (U[k, 0] - T[0, 0]) + ny * (U[k, 1] - T[0, 1]) + nz * (U[k, 2] - T[0, 2])) / n
-        lo = min(lo, s)
-        hi = max(hi, s)
-    if lo > 0.0:
-        return lo
-    if hi < 0.0:
-        return -hi
-    return 0.0
+    return _axis_gap(nx, ny, nz, T[0, 0], T[0, 1], T[0, 2], T[1, 0], T[1, 1], T[1, 2], T[2, 0], T[2, 1], T[2, 2],
+                     U[0, 0], U[0, 1], U[0, 2], U[1, 0], U[1, 1], U[1, 2], U[2, 0], U[2, 1], U[2, 2])
 
 
 @njit(cache=True)
@@ -282,7 +271,7 @@ def surface_distance(A, B, R, t, hint_a, hint_b):
                     dx, dy, dz = SP[0] - SQ[jb, 0], SP[1] - SQ[jb, 1], SP[2] - SQ[jb, 2]
                     if math.sqrt(dx * dx + dy * dy + dz * dz) - SP[3] - SQ[jb, 3] >= best:
                         continue
-                    if _plane_bound(P, QL[jb]) >= best or _plane_bound(QL[jb], P) >= best:
+                    if _normal_gap(P, QL[jb]) >= best or _normal_gap(QL[jb], P) >= best:
                         continue
                     d = triangle_distance(P, QL[jb])
                     if d < best:
