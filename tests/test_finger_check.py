@@ -122,9 +122,10 @@ def test_nulls_the_builder_has_no_default_for_and_malformed_pairs(params):
         "--set contact.pairs=[knee]: contact.pairs: found ['knee']; expected a mapping of dip, pip, vp_dip, vp_pip",
         "--set ligaments.pip.pcl_dorsal.ulnar.k=0: ligaments.pip.pcl_dorsal.ulnar.k: found 0; expected a number > 0",
     ]
-    assert problems(params, sets=["density=null", "contact=null"]) == [
+    assert problems(params, sets=["density=null", "contact=null", "ligaments=null"]) == [
         "--set density=null: density: found None; expected a mapping of bone, plate, slider",
-        "--set contact=null: contact: found None; expected a mapping"]
+        "--set contact=null: contact: found None; expected a mapping",
+        "--set ligaments=null: ligaments: found None; expected a mapping of dip, pip"]
     # where the builder reads null as "none given", null passes
     assert load_params(params, sets=["pose=null", "hinge=null", "welds=null", "orl.ulnar=null"])["pose"] is None
 

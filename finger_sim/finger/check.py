@@ -171,7 +171,7 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
         mapping({name: o}, name, f"protocols.{name}", PROTOCOL_OPTIONS.get(name))
     from .builder import ELEMENT_KEYS, JOINT_BONES, LIGAMENT_SITES, SIDES
     entries = []
-    for j, structs in mapping(finger, "ligaments", "ligaments", set(JOINT_BONES)).items():
+    for j, structs in mapping(finger, "ligaments", "ligaments", set(JOINT_BONES), null_ok=False).items():
         if structs is None:
             continue
         if not isinstance(structs, dict):
