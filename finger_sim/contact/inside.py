@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
-from .keys import _edge_ends, _group_keys
+from .keys import _edge_ends, _edge_key, _group_keys, _key_first
 
 
 @njit(cache=True)
@@ -62,28 +62,55 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, see
 
 
 @njit(cache=True)
-def _flood_inside(state, vv_adr, vv_idx, limit, seeds, nseed, queue):
-    """Spread state 1 (inside) from the seeds to unknown (0) neighbours. The inside
-    vertices end up in queue[:count]. Returns count, or -1 past limit."""
+def _recrossed(crossed, ncr, state, bits, side):
+    """Whether some crossed edge of one mesh (side 0 A: keys >= 0, 1 B: < 0) has both ends
+    inside: it leaves the other solid and re-enters. Only then can an inside-inside edge be a
+    crossed one, and the flood must look its edges up."""
+    for k in range(ncr):
+        key = crossed[k]
+        if (key >= 0) == (side == 0):
+            lo, hi = _edge_ends(key, bits)
+            if state[lo] == 1 and state[hi] == 1:
+                return True
+    return False
+
+
+@njit(cache=True)
+def _flood_inside(state, vv_adr, vv_idx, limit, seeds, nseed, queue, label, recrossed, table, crossed, side,
+                  bits):
+    """Spread state 1 (inside) from the seeds to unknown (0) neighbours, one connected region
+    at a time: label[v] numbers the region of each inside vertex, regions being connected
+    through edges that do not cross the other surface (`recrossed`: some crossed edge has both
+    ends inside, so inside-inside edges are looked up in the crossings' keys `crossed` by
+    `table`; an edge to an unknown vertex is never crossed, its ends would be classified). The
+    pieces join regions instead of every inside edge's two ends. The inside vertices end up in
+    queue[:count]. Returns (count, regions), or (-1, 0) past limit."""
     nq = 0
+    head = 0
+    ncomp = 0
     for s in range(nseed):
         i = seeds[s]
-        if state[i] == 1:
-            state[i] = 3          # queued once, however often it was seeded
-            queue[nq] = i
-            nq += 1
-    for s in range(nq):
-        state[queue[s]] = 1
-    head = 0
-    while head < nq:
-        v = queue[head]
-        head += 1
-        for k in range(vv_adr[v], vv_adr[v + 1]):
-            w = vv_idx[k]
-            if state[w] == 0:
-                state[w] = 1
-                if nq >= limit:
-                    return -1
-                queue[nq] = w
-                nq += 1
-    return nq
+        if state[i] != 1:
+            continue              # outside, or reached already (3 while flooding)
+        state[i] = 3
+        label[i] = ncomp
+        queue[nq] = i
+        nq += 1
+        while head < nq:
+            v = queue[head]
+            head += 1
+            for k in range(vv_adr[v], vv_adr[v + 1]):
+                w = vv_idx[k]
+                sw = state[w]
+                if sw == 0 or (sw == 1 and (not recrossed or _key_first(
+                        table, crossed, _edge_key(side, min(v, w), max(v, w), bits)) < 0)):
+                    if nq >= limit:
+                        return -1, 0
+                    state[w] = 3
+                    label[w] = ncomp
+                    queue[nq] = w
+                    nq += 1
+        ncomp += 1
+    for k in range(nq):
+        state[queue[k]] = 1
+    return nq, ncomp

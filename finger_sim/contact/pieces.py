@@ -5,44 +5,29 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .keys import _edge_ends, _edge_key, _find, _key_first, _sorted_keys, _union, index_bits
+from .keys import _find, _sorted_keys, _union, index_bits
 
 
 @njit(cache=True)
-def _join_inside(parent, ins, vva, vvi, state, idx, recrossed, table, crossed, side, bits):
-    """Join each inside vertex of one mesh (side 0 A, 1 B) to its inside neighbours, unless
-    recrossed (some crossed edge has both ends inside) and their edge is one of the crossed."""
-    for kv in range(ins.shape[0]):
-        v = ins[kv]
-        for k in range(vva[v], vva[v + 1]):
-            wv = vvi[k]
-            if state[wv] == 1 and wv > v and (not recrossed or _key_first(table, crossed, _edge_key(side, v, wv, bits)) < 0):
-                _union(parent, idx[v], idx[wv])
-
-
-@njit(cache=True)
-def _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB, vvaA, vviA, vvaB, vviB,
-                 fA, fB, bitsA, bitsB, ncr, crossed, order, table, cr_pair, cr_other, max_pieces):
+def _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB, ncompA, ncompB,
+                 fA, fB, ncr, crossed, order, cr_pair, cr_other, max_pieces):
     """The piece of every item (crossing pair k, then inside vertex insA[k] of A, then
-    insB[k] of B; -1 past max_pieces), numbering the inside vertices' items in idxA / idxB.
-    crossed: the crossings' edge keys grouped by `order` (keys._group_keys; `table` its
-    hash). Returns (item_piece, npiece, full): full when there were more pieces than
-    max_pieces."""
+    insB[k] of B; -1 past max_pieces), numbering the inside vertices' items in idxA / idxB,
+    which hold on entry the inside region of each inside vertex (`_flood_inside`: ncompA,
+    ncompB regions). crossed: the crossings' edge keys grouped by `order`
+    (keys._group_keys). Returns (item_piece, npiece, full): full when there were more
+    pieces than max_pieces."""
     ninA = insA.shape[0]
     ninB = insB.shape[0]
     full = False
     # Items: crossing triangle pairs, then inside vertices of A, then of B. Pairs sharing
     # an edge crossing are consecutive on one intersection loop; inside vertices join their
-    # neighbours and the pairs of their triangles. Triangles are never items themselves:
-    # one large triangle may carry two separate pieces.
-    nitem = npair
-    for k in range(ninA):
-        idxA[insA[k]] = nitem
-        nitem += 1
-    for k in range(ninB):
-        idxB[insB[k]] = nitem
-        nitem += 1
-    parent = np.arange(nitem)
+    # neighbours (the flood's regions: neighbours joined unless their edge crosses the
+    # other surface, leaving and re-entering) and the pairs of their triangles. The
+    # union-find runs on pairs and regions, not vertices (~1k inside vertices of a large
+    # patch). Triangles are never items themselves: one large triangle may carry two
+    # separate pieces.
+    parent = np.arange(npair + ncompA + ncompB)
     # crossings of one edge through one triangle (same key, same crossed triangle):
     # `order` groups equal keys; groups are tiny, so compare within them pairwise
     i = 0
@@ -55,39 +40,33 @@ def _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB, 
                 if cr_other[order[a]] == cr_other[order[b]]:
                     _union(parent, cr_pair[order[a]], cr_pair[order[b]])
         i = j
-    # inside neighbours join, unless their edge crosses the other surface (it leaves and
-    # re-enters). Such an edge has both ends inside; when no crossed edge has, no lookup is
-    # needed (thousands of inside edges against a handful of crossed ones). The pair loop
-    # below still joins a crossing pair to every inside vertex of its triangles, so the two
-    # ends of such an edge do end in one piece (tests/test_contact.py, the strict xfail)
-    reA = False
-    reB = False
-    for k in range(ncr):
-        key = crossed[k]
-        if key >= 0:
-            lo, hi = _edge_ends(key, bitsA)
-            if stateA[lo] == 1 and stateA[hi] == 1:
-                reA = True
-        else:
-            lo, hi = _edge_ends(key, bitsB)
-            if stateB[lo] == 1 and stateB[hi] == 1:
-                reB = True
-    # sides as int64, not literals: numba would compile a version per literal
-    _join_inside(parent, insA, vvaA, vviA, stateA, idxA, reA, table, crossed, np.int64(0), bitsA)
-    _join_inside(parent, insB, vvaB, vviB, stateB, idxB, reB, table, crossed, np.int64(1), bitsB)
+    # a crossing pair joins every inside vertex of its triangles, so the two ends of an
+    # edge that leaves and re-enters do end in one piece (tests/test_contact.py, the
+    # strict xfail)
     for k in range(npair):
         for e in range(3):
             va = fA[pair_a[k], e]
             if stateA[va] == 1:
-                _union(parent, k, idxA[va])
+                _union(parent, k, npair + idxA[va])
             vbv = fB[pair_b[k], e]
             if stateB[vbv] == 1:
-                _union(parent, k, idxB[vbv])
-    piece_of_root = np.full(nitem, -1, np.int64)
+                _union(parent, k, npair + ncompA + idxB[vbv])
+    # pieces numbered in item order, as a union-find on the items themselves would
+    nitem = npair + ninA + ninB
+    piece_of_root = np.full(npair + ncompA + ncompB, -1, np.int64)
     item_piece = np.empty(nitem, np.int64)
     npiece = np.int64(0)    # not the literal 0: numba would compile its callees for that type too
     for it in range(nitem):
-        r = _find(parent, it)
+        if it < npair:
+            r = _find(parent, it)
+        elif it < npair + ninA:
+            v = insA[it - npair]
+            r = _find(parent, npair + idxA[v])
+            idxA[v] = it
+        else:
+            v = insB[it - npair - ninA]
+            r = _find(parent, npair + ncompA + idxB[v])
+            idxB[v] = it
         if piece_of_root[r] < 0:
             if npiece >= max_pieces:
                 full = True
@@ -151,7 +130,7 @@ def _local_triangles(npair, pair_a, pair_b, insA, insB, idxA, idxB, item_piece, 
                 lastB[pair_b[k]] = kb
                 ekey[ne] = kb
                 ne += 1
-    ne = _add_around(ekey, ne, insA, idxA, vtaA, vtiA, lastA, item_piece, np.int64(0), fbits)   # as _join_inside
+    ne = _add_around(ekey, ne, insA, idxA, vtaA, vtiA, lastA, item_piece, np.int64(0), fbits)   # sides as in _join_pieces
     ne = _add_around(ekey, ne, insB, idxB, vtaB, vtiB, lastB, item_piece, np.int64(1), fbits)
     for k in range(ne):
         if (ekey[k] >> fbits) & 1 == 0:

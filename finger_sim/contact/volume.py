@@ -43,7 +43,7 @@ from .columns import _column_moments
 from .derivative import _piece_derivative
 from .descent import _descend
 from .descent_cache import _cache_mode, _cache_store, _reference_motion, new_leaf_cache
-from .inside import _edge_states, _flood_inside, _rest
+from .inside import _edge_states, _flood_inside, _recrossed, _rest
 from .keys import _sorted_keys, index_bits
 from .layout import (CACHE_BUILD, CACHE_REFS, CACHE_USE, CLOSURE_TOL, DERIV_COLS, FALLBACK_GRID, MAX_HITS,
     MAX_PIECES, NORMAL_P1P2, NORMAL_SMOOTH, PIECE_COLS, SHIFT_X, SHIFT_Y, SHIFT_Z, STATUS_DEEP, STATUS_OK,
@@ -131,12 +131,23 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     seedB = np.empty(2 * ncr, np.int64)
     order, table, nsa, nsb = _edge_states(cr_key[:ncr], cr_s[:ncr], cr_exit[:ncr], stateA, stateB,
                                    bitsA, bitsB, seedA, seedB)
+    crossed = np.empty(ncr, np.int64)   # the crossings' keys, grouped
+    for k in range(ncr):
+        crossed[k] = cr_key[order[k]]
     # guard against a flood that escapes (penetration deeper than the local model):
-    # at most half of a mesh can lie inside the other one in a thin overlap
+    # at most half of a mesh can lie inside the other one in a thin overlap. The flood
+    # numbers each mesh's inside regions in idxA / idxB (read only where stateA/stateB == 1,
+    # inside, so they need no clearing), which the pieces then join
     insA = wA[S_INS]
     insB = wB[S_INS]
-    diag[4] = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2), seedA, nsa, insA)
-    diag[5] = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2), seedB, nsb, insB)
+    idxA = wA[S_IDX]
+    idxB = wB[S_IDX]
+    # sides as int64, not literals: numba would compile a version per literal
+    sideA, sideB = np.int64(0), np.int64(1)
+    diag[4], ncompA = _flood_inside(stateA, vvaA, vviA, max(2048, nvA // 2), seedA, nsa, insA, idxA,
+                                    _recrossed(crossed, ncr, stateA, bitsA, sideA), table, crossed, sideA, bitsA)
+    diag[5], ncompB = _flood_inside(stateB, vvaB, vviB, max(2048, nvB // 2), seedB, nsb, insB, idxB,
+                                    _recrossed(crossed, ncr, stateB, bitsB, sideB), table, crossed, sideB, bitsB)
     if diag[4] < 0 or diag[5] < 0:
         stateA[:] = 0
         stateB[:] = 0
@@ -144,16 +155,10 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     # inside vertices in index order: items are numbered as a scan of all vertices would
     insA = _sorted_keys(insA[:diag[4]])
     insB = _sorted_keys(insB[:diag[5]])
-    # --- 3. pieces (crossing pairs and inside vertices joined) and their local triangles
-    # (idxA/idxB are read only where stateA/stateB == 1, inside, so need no clearing)
-    idxA = wA[S_IDX]
-    idxB = wB[S_IDX]
-    crossed = np.empty(ncr, np.int64)
-    for k in range(ncr):
-        crossed[k] = cr_key[order[k]]
+    # --- 3. pieces (crossing pairs and inside regions joined) and their local triangles
     item_piece, npiece, full = _join_pieces(npair, pair_a, pair_b, insA, insB, idxA, idxB, stateA, stateB,
-                                            vvaA, vviA, vvaB, vviB, fA, fB, bitsA, bitsB, ncr, crossed,
-                                            order, table, cr_pair, cr_other, out.shape[0])
+                                            ncompA, ncompB, fA, fB, ncr, crossed, order, cr_pair, cr_other,
+                                            out.shape[0])
     status = STATUS_OVERFLOW if full else status
     loc_tri, loc_mesh, piece, nloc = _local_triangles(npair, pair_a, pair_b, insA, insB, idxA, idxB,
                                                       item_piece, vtaA, vtiA, vtaB, vtiB, wA[S_LAST],
