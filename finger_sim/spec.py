@@ -474,6 +474,7 @@ def validate_scene(data: dict, source: str = "<scene>", lines: dict | None = Non
         # cache_margin (mm): contact pairs reuse their tree descent while they move less than
         # this relative to each other (same results; a few Newton iterates and steps of a
         # quasi-static pull; boxes grown by it add a few per cent of leaf tests when recording);
+        # each pair adapts it within 0.5-4x to its own motion (contact/descent_cache.py);
         # 0 = descend on every evaluation
         "cache_margin": c.number(integ, "cache_margin", "integrator", default=0.05, min_value=0.0),
         "jacobian": c.choice(integ, "jacobian", "integrator", ("analytic", "hybrid", "fd"), default="analytic"),

@@ -23,7 +23,8 @@ contact: {stiffness: 1000, exponent: 1, damping: 1, normal: smooth}
 # rarely converges, so it is cut short and retried at a smaller dt (4, 5, 6 measured: 6.4k, 6.1k, 6.2k
 # evaluation-equivalents, the mean of four initial dt), and dt grows only after a step that
 # took <= 3; cache_margin 0.05 mm: each pair re-descends its trees once it moved 0.05 mm
-# (contact time of a flexion 15.3 s; 0.01: 21.9 s, 0.03: 17.4 s, 0.1: 16.6 s; same results).
+# (contact time of a flexion 15.3 s; 0.01: 21.9 s, 0.03: 17.4 s, 0.1: 16.6 s; same results),
+# a margin each pair then adapts within 0.025-0.2 mm to how fast it moves.
 # jacobian hybrid, contact_stiffness analytic, stiffness_every 1, dt_max 0.01 s: each step's
 # Jacobian has the contacts' full stiffness (with the sideways stiffness of turning normals,
 # which the elements' analytic term lacks) as the exact derivative of each pair's faceted

@@ -198,7 +198,8 @@ def test_descent_cache_gives_the_plain_descent_result_and_skips_the_descent():
         else:
             rebuilt += 1
             assert d1[1] >= d0[1]     # the plain descent's leaf pairs and those near them
-    assert reused >= 20 and rebuilt >= 4 and skipped > 0
+    # (re-recording every few calls, the margin grows: 3 rebuilds here, 4 at a fixed 0.05 mm)
+    assert reused >= 20 and rebuilt >= 2 and skipped > 0
 
 
 def test_cache_gaps_are_lower_bounds_at_their_reference_poses_and_spare_tests():
@@ -619,3 +620,42 @@ def test_closest_point_feature_maps_refuse_a_degenerate_triangle():
     assert not _feature_maps(np.array([0.3, 0.4, 0.3]), V, F, 0)[2]
     V[1] = V[0]                                         # a zero-length edge
     assert not _feature_maps(np.array([0.6, 0.4, 0.0]), V, F, 0)[2]
+
+
+def test_cache_margin_adapts_to_the_motion_and_leaves_the_result_alone():
+    """Each pair's descent margin adapts to how fast it moves: a ball turning in its socket
+    re-records every few calls at the margin asked for, so the margin grows (up to 4x); held
+    nearly still it serves many calls per recording, so the margin shrinks (down to 0.5x).
+    Every cached call's result equals the plain descent's, bit for bit, whatever the margin."""
+    from scipy.spatial.transform import Rotation
+    from finger_sim.compile import primitive_mesh
+    from finger_sim.contact.layout import ADAPT_RANGE, CACHE_BASE
+    from finger_sim.contact.volume import MAX_PIECES, PIECE_COLS, new_leaf_cache, overlap_pieces
+    sock = primitive_mesh({"primitive": "socket", "radius": 8, "inner_radius": 5.3, "subdivisions": 3})
+    ball = trimesh.creation.icosphere(subdivisions=3, radius=5.0)
+    A, B = ContactMesh.from_trimesh(ball).arrays(), ContactMesh.from_trimesh(sock).arrays()
+    leaves, meta = new_leaf_cache(0.05)
+    out, ref, d = np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros((MAX_PIECES, PIECE_COLS)), np.zeros(8, np.int64)
+    t0 = np.array([0.0, 0.0, 0.32])          # cavity 0.02 mm over the ball's bottom
+
+    def call(th, shift):
+        # the socket turned by th about the ball's centre (A's frame) and shifted
+        R = Rotation.from_rotvec([th, 0.3 * th, 0.0]).as_matrix()
+        t = R @ t0 + shift
+        n, _ = overlap_pieces(A, B, R, t, 0, out, d, 0, leaves, meta)
+        n0, _ = overlap_pieces(A, B, R, t, 0, ref, d, 0, *new_leaf_cache())
+        assert n == n0 and n0 >= 1
+        np.testing.assert_array_equal(out[:n], ref[:n0])
+
+    margins = []
+    for k in range(60):                  # 4 mrad a call: the band moves ~0.02 mm
+        call(0.004 * k, np.zeros(3))
+        margins.append(meta[1])
+    assert margins[0] == 0.05 and max(margins) > 0.1
+    assert max(margins) <= ADAPT_RANGE[1] * meta[CACHE_BASE] + 1e-15
+    grown = meta[1]
+    rng = np.random.default_rng(3)
+    for k in range(400):                 # micron jitter, and 0.25 mm sideways and back every 100 calls
+        call(0.24, rng.normal(scale=1e-4, size=3) + [0.25 * (k // 100 % 2), 0.0, 0.0])
+    assert meta[1] < grown
+    assert meta[1] >= ADAPT_RANGE[0] * meta[CACHE_BASE] - 1e-15

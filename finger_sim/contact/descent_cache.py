@@ -9,7 +9,8 @@ import math
 import numpy as np
 from numba import njit
 
-from .layout import CACHE_BUILD, CACHE_META, CACHE_OFF, CACHE_REFS, CACHE_RING, CACHE_USE
+from .layout import (ADAPT_LIFE, ADAPT_RANGE, ADAPT_STEP, CACHE_BASE, CACHE_BUILD, CACHE_LIFE, CACHE_META,
+    CACHE_OFF, CACHE_REFS, CACHE_RING, CACHE_USE)
 
 
 @njit(cache=True)
@@ -39,8 +40,31 @@ def _cache_mode(A, B, R, t, meta):
                             R[1, 0] - meta[5], R[1, 1] - meta[6], R[1, 2] - meta[7],
                             R[2, 0] - meta[8], R[2, 1] - meta[9], R[2, 2] - meta[10],
                             t[0] - meta[11], t[1] - meta[12], t[2] - meta[13], meta[14:20])
+        meta[CACHE_LIFE] += 1
         return CACHE_USE, min(moved, local)
+    _adapt_margin(meta, meta[CACHE_LIFE] < ADAPT_LIFE[0], meta[CACHE_LIFE] > ADAPT_LIFE[1])
     return CACHE_BUILD, 0.0
+
+
+@njit(cache=True)
+def _adapt_margin(meta, grow, shrink):
+    """The margin for the next recording: ADAPT_STEP times larger (grow) or smaller (shrink),
+    within ADAPT_RANGE times the margin asked for. A recording costs ~10-15 reused calls (a
+    descent of every node pair within the margin, each triangle pair's gap bounded), and a
+    wider margin makes each reused call test more pairs; one outlived by 12-30 calls measured
+    best. The ball turning in its socket (examples/socket.yaml, 1 s, its 6,289 pair calls
+    replayed) re-recorded 1,911 times at a fixed 0.05 mm, 8.6 s; 487 at 0.1 mm, 6.6 s; 211 at
+    0.15 mm, 6.4 s; adapting from 0.05 mm, 205 times, 6.6 s. The default flexion's calls took
+    2.22 s fixed and 2.20 s adapting (pip re-recorded 73 times instead of 171). Steps that
+    jump (a retried step, a spinning body) re-record whatever the margin, hence the cap.
+    The result does not depend on the margin, only the cost."""
+    base = meta[CACHE_BASE]
+    if base <= 0.0:
+        return
+    if grow:
+        meta[1] = min(meta[1] * ADAPT_STEP, base * ADAPT_RANGE[1])
+    elif shrink:
+        meta[1] = max(meta[1] / ADAPT_STEP, base * ADAPT_RANGE[0])
 
 
 @njit(cache=True)
@@ -99,8 +123,10 @@ def _cache_store(B, tris, R, t, nrec, meta):
     """Record the pose of the recording descent (or no recording, when it overflowed), as
     the reference pose of every recorded pair's gap, and the box, in B's frame, of B's
     recorded triangles (empty when none is)."""
+    meta[CACHE_LIFE] = 0.0
     if nrec < 0:
         meta[0] = -1.0
+        _adapt_margin(meta, False, True)    # more pairs than the cache holds: a narrower band
         return
     meta[0] = float(nrec)
     for i in range(3):
@@ -164,8 +190,9 @@ def new_leaf_cache(margin=0.0, capacity=200000):
     """(tris, meta) for `overlap_pieces`: the recorded candidate triangle pairs of one mesh
     pair (tri_order slots of A and B, a lower bound of their distance in nm, and the
     reference pose, 0 to CACHE_REFS - 1 in meta, at which that bound holds) and the poses.
-    margin (mm) 0 turns the cache off."""
+    margin (mm) 0 turns the cache off; the margin in use adapts around it (`_adapt_margin`)."""
     meta = np.zeros(CACHE_META)
     meta[0] = -1.0
     meta[1] = margin
+    meta[CACHE_BASE] = margin
     return np.zeros((capacity if margin > 0 else 1, 4), np.int32), meta

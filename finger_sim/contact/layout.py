@@ -18,9 +18,18 @@ CACHE_BUILD = 1
 CACHE_USE = 2
 CACHE_REFS = 8          # reference poses of the per-pair gaps: 0 the recording's, 1-7 a ring of recent calls
 CACHE_RING = 20         # meta slot of the ring cursor; the ring's poses (R 9, t 3 each) follow it
-CACHE_META = CACHE_RING + 1 + 12 * (CACHE_REFS - 1)
+CACHE_BASE = CACHE_RING + 1 + 12 * (CACHE_REFS - 1)   # meta slot of the margin asked for
+CACHE_LIFE = CACHE_BASE + 1                          # meta slot: calls that reused the recording
+CACHE_META = CACHE_LIFE + 1
 # meta: [n recorded (-1 none), margin, R0 (9), t0 (3) (reference pose 0), box of B's recorded
-#        triangles (6), ring cursor, reference poses 1 to CACHE_REFS - 1]
+#        triangles (6), ring cursor, reference poses 1 to CACHE_REFS - 1, margin asked for,
+#        calls that reused the recording]
+# The margin in use adapts (descent_cache._adapt_margin) so that a recording serves
+# ADAPT_LIFE[0] to ADAPT_LIFE[1] calls, by ADAPT_STEP per re-recording, within ADAPT_RANGE
+# times the margin asked for
+ADAPT_LIFE = (12, 30)
+ADAPT_STEP = 1.25
+ADAPT_RANGE = (0.5, 4.0)
 
 # slots of a mesh's working memory (geometry.SCRATCH_FIELDS), by name
 (S_GEN, S_STATE, S_IDX, S_INS, S_VSTAMP, S_VX, S_FSTAMP, S_FBOX, S_FN, S_LAST, S_FLAG, S_NSTAMP, S_NC, S_NAX,
