@@ -13,6 +13,29 @@ from .predicates import _edge_side, _gap_nm, _obb_disjoint, _tri_box, _triangle_
 
 
 @njit(cache=True)
+def _rows_to_test(tris, n, ref_nm, slot, rows):
+    """The recorded triangle pairs (rows of tris[:n]) a cached call tests, in order, into
+    rows; returns their count. A pair farther apart, at its gap's reference pose, than B has
+    moved since (ref_nm) cannot touch: skipped, its gap rebased when that pose is the ring's
+    slot this call replaces. A tested pair's gap becomes the one its test finds, at this pose
+    (0 until then). A loop of its own: inside the descent's loop a row cost ~3.6 ns, and a
+    recording holds 10-20k rows (pip at the adapted margin), most of them skipped."""
+    m = 0
+    for k in range(n):
+        ref = tris[k, 3]
+        g = tris[k, 2]
+        if g > ref_nm[ref]:
+            if ref == slot:
+                tris[k, 2] = g - ref_nm[ref]
+            continue
+        tris[k, 2] = 0
+        tris[k, 3] = slot
+        rows[m] = k
+        m += 1
+    return m
+
+
+@njit(cache=True)
 def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
              cr_key, cr_s, cr_exit, cr_pair, cr_other, mode, tris, ntris_in, margin, ref_nm, slot):
     """Step 1 of the overlap kernel: simultaneous OBB-tree descent and the exact
@@ -60,12 +83,15 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     nvisit = 0
     nleaf = 0
     stack = np.empty((4096, 2), np.int64)
+    rows = np.empty(ntris_in if use else 0, np.int64)
     tv = np.empty((6, 3))             # corners of the triangle pair under test
     td = np.empty(6)                  # their distances from the other triangle's plane
     stack[0, 0] = 0
     stack[0, 1] = 0
     ns = 0 if use else 1
     kc = 0
+    row = 0
+    nrow = _rows_to_test(tris, ntris_in, ref_nm, slot, rows) if use else 0
     nrec = 0
     grow = margin if build else 0.0
     in_leaf = False                   # walking the triangle pairs of leaf pair (ia, ib)
@@ -78,19 +104,12 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     while True:
         # --- the next candidate triangle pair (ka, kb): slots in tri_order
         if use:
-            if kc >= ntris_in:
+            if kc >= nrow:
                 break
+            row = rows[kc]
             kc += 1
-            ref = tris[kc - 1, 3]
-            if tris[kc - 1, 2] > ref_nm[ref]:
-                # farther apart than B has moved since the gap's reference pose: cannot touch
-                if ref == slot:       # that pose is replaced by this call's: rebase the gap
-                    tris[kc - 1, 2] -= ref_nm[ref]
-                continue
-            tris[kc - 1, 2] = 0       # tested here: the gap its test finds, at this pose
-            tris[kc - 1, 3] = slot
-            ka = tris[kc - 1, 0]
-            kb = tris[kc - 1, 1]
+            ka = tris[row, 0]
+            kb = tris[row, 1]
         elif in_leaf:
             kb += 1
             if kb >= kb_end:
@@ -224,7 +243,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         if (abox[ka, 0] > tbox[kb, 3] or tbox[kb, 0] > abox[ka, 3] or abox[ka, 1] > tbox[kb, 4] or
                 tbox[kb, 1] > abox[ka, 4] or abox[ka, 2] > tbox[kb, 5] or tbox[kb, 2] > abox[ka, 5]):
             if use:
-                tris[kc - 1, 2] = _gap_nm(max(abox[ka, 0] - tbox[kb, 3], tbox[kb, 0] - abox[ka, 3],
+                tris[row, 2] = _gap_nm(max(abox[ka, 0] - tbox[kb, 3], tbox[kb, 0] - abox[ka, 3],
                                               abox[ka, 1] - tbox[kb, 4], tbox[kb, 1] - abox[ka, 4],
                                               abox[ka, 2] - tbox[kb, 5], tbox[kb, 2] - abox[ka, 5]))
             continue
@@ -253,7 +272,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         s0 = da0 < 0.0
         if s0 == (da1 < 0.0) and s0 == (da2 < 0.0):
             if use:           # B's triangle lies wholly on one side of A's plane
-                tris[kc - 1, 2] = _gap_nm(min(abs(da0), abs(da1), abs(da2)))
+                tris[row, 2] = _gap_nm(min(abs(da0), abs(da1), abs(da2)))
             continue
         db0 = (ax0 - bx0) * nb0 + (ay0 - by0) * nb1 + (az0 - bz0) * nb2
         db1 = (ax1 - bx0) * nb0 + (ay1 - by0) * nb1 + (az1 - bz0) * nb2
@@ -261,7 +280,7 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
         s1 = db0 < 0.0
         if s1 == (db1 < 0.0) and s1 == (db2 < 0.0):
             if use:
-                tris[kc - 1, 2] = _gap_nm(min(abs(db0), abs(db1), abs(db2)))
+                tris[row, 2] = _gap_nm(min(abs(db0), abs(db1), abs(db2)))
             continue
         # edges of A's triangle through B's triangle, then B's through A's; corners go
         # through `tv` (scalars, no array views in this loop)
