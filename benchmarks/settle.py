@@ -30,6 +30,10 @@ def main(t_end=1.0):
           f"{sim.integ.n_eval} force evaluations, {sim.integ.n_jac} Jacobians, "
           f"{sim.integ.n_contact_fd} contact-stiffness refreshes (jacobian: {m.integrator['jacobian']}, "
           f"contact_stiffness: {m.integrator['contact_stiffness']})")
+    from finger_sim.contact.layout import CACHE_BASE
+    meta = sim.integ.caches[0][1]
+    print(f"descent cache margin at the end {meta[1]:.4f} mm (asked {meta[CACHE_BASE]:.4f} mm; each pair "
+          f"adapts it to how fast it moves)")
     print(f"depth {sim.ev.pair_depth[0]:.5f} mm vs K x = 10 N -> {x_ref:.5f} mm "
           f"(error {sim.ev.pair_depth[0] - x_ref:+.5f} mm); contact force {sim.ev.pair_force[0]:.3f} N; "
           f"lateral offset {np.hypot(sim.x[b, 0], sim.x[b, 1]):.4f} mm")
