@@ -119,7 +119,7 @@ def check_params(finger: dict, source: str, base_dir: Path, lines=None, overlays
     number(finger, "mass_scale", "", 0.0, strict=True)
     pose = mapping(finger, "pose", "pose", {"pip", "dip"})
     for j in ("pip", "dip"):
-        number(pose, j, "pose", *ANGLE_RANGE[:1], hi=ANGLE_RANGE[1])
+        number(pose, j, "pose", ANGLE_RANGE[0], hi=ANGLE_RANGE[1])
     rl = mapping(finger, "rest_lengths", "rest_lengths", {"mode", "pip", "dip", "range", "steps"})
     if rl.get("mode", "extended") not in ("extended", "rest_pose", "range"):
         fail("rest_lengths.mode", f"found {_show(rl['mode'])}; expected extended, rest_pose or range")

@@ -69,7 +69,7 @@ class FingerMeasures:
         self.hinge = model.joint_names.index("vp_pip_hinge") if "vp_pip_hinge" in model.joint_names else -1
         self.pair_vp = model.pair_names.index("vp_pip") if "vp_pip" in model.pair_names else -1
         self._ref = None
-        self._gap = None
+        self._gap_meshes = None        # (plate, PP) mesh arrays, made on the first sample
         self._gap_hint = (-1, -1)      # last sample's nearest triangles (plate, PP)
         self.axes = joint_axis_points(model)
 
@@ -83,15 +83,15 @@ class FingerMeasures:
         """Gap (mm) of VP_PIP to the PP head: surface distance, or -depth when pressed."""
         if self.pair_vp >= 0 and sim.ev.pair_depth[self.pair_vp] > 0:
             return -float(sim.ev.pair_depth[self.pair_vp])
-        if self._gap is None:
+        if self._gap_meshes is None:
             m = self.m
-            self._gap = [m.meshes[m.body_mesh[self.b[name]]].arrays() for name in ("vp_pip", "pp")]
+            self._gap_meshes = [m.meshes[m.body_mesh[self.b[name]]].arrays() for name in ("vp_pip", "pp")]
         a, b = self.b["vp_pip"], self.b["pp"]
         Ra = quat_to_mat(sim.q[a])
         # the PP mesh placed in the plate's frame
         R = Ra.T @ quat_to_mat(sim.q[b])
         t = Ra.T @ (sim.x[b] - sim.x[a])
-        d, ta, tb = surface_distance(self._gap[0], self._gap[1], R, t, *self._gap_hint)
+        d, ta, tb = surface_distance(*self._gap_meshes, R, t, *self._gap_hint)
         self._gap_hint = (ta, tb)
         return float(d)
 
