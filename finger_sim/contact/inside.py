@@ -43,20 +43,24 @@ def _edge_states(cr_key, cr_s, cr_exit, stateA, stateB, bitsA, bitsB, seedA, see
             if cr_s[k] > cr_s[kmax]:
                 kmax = k
             j += 1
+        # each branch writes its own mesh's states: an alias `st = stateA` would cost a
+        # reference-count increment and decrement per edge (numba)
+        s_lo = 1 if cr_exit[kmin] == 1 else 2
+        s_hi = 2 if cr_exit[kmax] == 1 else 1
         if key >= 0:
             lo, hi = _edge_ends(key, bitsA)
-            st = stateA
+            stateA[lo] = s_lo
+            stateA[hi] = s_hi
             seedA[nsa] = lo
             seedA[nsa + 1] = hi
             nsa += 2
         else:
             lo, hi = _edge_ends(key, bitsB)
-            st = stateB
+            stateB[lo] = s_lo
+            stateB[hi] = s_hi
             seedB[nsb] = lo
             seedB[nsb + 1] = hi
             nsb += 2
-        st[lo] = 1 if cr_exit[kmin] == 1 else 2
-        st[hi] = 2 if cr_exit[kmax] == 1 else 1
         i = j
     return order, table, nsa, nsb
 

@@ -9,7 +9,7 @@ from numba import njit
 from .keys import _edge_key, _key_first, index_bits
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
     """Signed cone from O over triangle (a, p, q): acc[pc] += [V, V*centroid (3),
     area vector (3)]. The cones over an oriented closed surface sum to its volume
@@ -70,77 +70,84 @@ def _add_surface_moments(mom, pc, ax, ay, az, px, py, pz, qx, qy, qz):
         mom[pc, o + 5] += myz * sk
 
 
-@njit(cache=True, inline="always")
-def _edge_inside_parts(V, f, tri, mesh, bits, state, idx, item_piece, crossed, table, order, cr_s, cr_exit,
-                       cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o, momB):
-    """The parts of triangle `tri`'s edges inside the other solid, as cones of the fan
-    from its first corner (the triangle's share of the overlap's boundary along its edges)."""
-    acc = accA if mesh == 0 else accB
-    i0 = f[tri, 0]
-    ax, ay, az = V[i0, 0], V[i0, 1], V[i0, 2]
+@njit(cache=True)
+def _edge_inside_parts(V, f, pair_t, npair, inp, mesh, bits, state, idx, item_piece, crossed, table, order, cr_s,
+                       cr_exit, cr_pair, cr_other, ox, oy, oz, acc, buf_s, buf_e, buf_p, buf_o, momB):
+    """The parts of the crossing triangles' edges inside the other solid (mesh `mesh`'s
+    triangles pair_t[:npair], each once: inp 1 -> 2), as cones of the fan from each one's
+    first corner (its share of the overlap's boundary along its edges), into acc. One loop
+    here, not a call per triangle: numba gives each call of a function with array arguments
+    an atomic reference-count increment and decrement per array (~6 ns each)."""
     nmax = buf_s.shape[0]
-    for k in range(3):
-        p = f[tri, k]
-        q = f[tri, (k + 1) % 3]
-        lo = min(p, q)
-        hi = max(p, q)
-        key = _edge_key(mesh, lo, hi, bits)
-        px, py, pz = V[p, 0], V[p, 1], V[p, 2]
-        dx, dy, dz = V[q, 0] - px, V[q, 1] - py, V[q, 2] - pz
-        # this edge's crossings, once per crossed triangle, as (s, exit) along p -> q
-        m = 0
-        g = _key_first(table, crossed, key)
-        while g >= 0 and g < crossed.shape[0] and crossed[g] == key:
-            c = order[g]
-            g += 1
-            dup = False
-            for a in range(m):
-                if buf_o[a] == cr_other[c]:
-                    dup = True
-            if dup or m >= nmax:
+    for kp in range(npair):
+        tri = pair_t[kp]
+        if inp[tri] != 1:
+            continue
+        inp[tri] = 2
+        i0 = f[tri, 0]
+        ax, ay, az = V[i0, 0], V[i0, 1], V[i0, 2]
+        for k in range(3):
+            p = f[tri, k]
+            q = f[tri, (k + 1) % 3]
+            lo = min(p, q)
+            hi = max(p, q)
+            key = _edge_key(mesh, lo, hi, bits)
+            px, py, pz = V[p, 0], V[p, 1], V[p, 2]
+            dx, dy, dz = V[q, 0] - px, V[q, 1] - py, V[q, 2] - pz
+            # this edge's crossings, once per crossed triangle, as (s, exit) along p -> q
+            m = 0
+            g = _key_first(table, crossed, key)
+            while g >= 0 and g < crossed.shape[0] and crossed[g] == key:
+                c = order[g]
+                g += 1
+                dup = False
+                for a in range(m):
+                    if buf_o[a] == cr_other[c]:
+                        dup = True
+                if dup or m >= nmax:
+                    continue
+                s = cr_s[c] if p == lo else 1.0 - cr_s[c]
+                ex = cr_exit[c] if p == lo else 1 - cr_exit[c]
+                b = m - 1          # insertion by s
+                while b >= 0 and buf_s[b] > s:
+                    buf_s[b + 1] = buf_s[b]
+                    buf_e[b + 1] = buf_e[b]
+                    buf_p[b + 1] = buf_p[b]
+                    buf_o[b + 1] = buf_o[b]
+                    b -= 1
+                buf_s[b + 1] = s
+                buf_e[b + 1] = ex
+                buf_p[b + 1] = cr_pair[c]
+                buf_o[b + 1] = cr_other[c]
+                m += 1
+            if m == 0:
+                if state[p] == 1 and state[q] == 1:
+                    pc = item_piece[idx[p]]
+                    if pc >= 0:
+                        _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
+                        if momB is not None:
+                            if mesh == 1:
+                                _add_surface_moments(momB, pc, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
                 continue
-            s = cr_s[c] if p == lo else 1.0 - cr_s[c]
-            ex = cr_exit[c] if p == lo else 1 - cr_exit[c]
-            b = m - 1          # insertion by s
-            while b >= 0 and buf_s[b] > s:
-                buf_s[b + 1] = buf_s[b]
-                buf_e[b + 1] = buf_e[b]
-                buf_p[b + 1] = buf_p[b]
-                buf_o[b + 1] = buf_o[b]
-                b -= 1
-            buf_s[b + 1] = s
-            buf_e[b + 1] = ex
-            buf_p[b + 1] = cr_pair[c]
-            buf_o[b + 1] = cr_other[c]
-            m += 1
-        if m == 0:
-            if state[p] == 1 and state[q] == 1:
-                pc = item_piece[idx[p]]
-                if pc >= 0:
-                    _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
+            # inside before an exit, after an entry
+            s0 = 0.0
+            for a in range(m + 1):
+                if a < m:
+                    inside = buf_e[a] == 1
+                    s1 = buf_s[a]
+                    pc = item_piece[buf_p[a]]
+                else:
+                    inside = buf_e[m - 1] == 0
+                    s1 = 1.0
+                    pc = item_piece[buf_p[m - 1]]
+                if inside and pc >= 0 and s1 > s0:
+                    _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
+                              px + s1 * dx, py + s1 * dy, pz + s1 * dz)
                     if momB is not None:
                         if mesh == 1:
-                            _add_surface_moments(momB, pc, ax, ay, az, px, py, pz, px + dx, py + dy, pz + dz)
-            continue
-        # inside before an exit, after an entry
-        s0 = 0.0
-        for a in range(m + 1):
-            if a < m:
-                inside = buf_e[a] == 1
-                s1 = buf_s[a]
-                pc = item_piece[buf_p[a]]
-            else:
-                inside = buf_e[m - 1] == 0
-                s1 = 1.0
-                pc = item_piece[buf_p[m - 1]]
-            if inside and pc >= 0 and s1 > s0:
-                _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
-                          px + s1 * dx, py + s1 * dy, pz + s1 * dz)
-                if momB is not None:
-                    if mesh == 1:
-                        _add_surface_moments(momB, pc, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
-                                             px + s1 * dx, py + s1 * dy, pz + s1 * dz)
-            s0 = s1
+                            _add_surface_moments(momB, pc, ax, ay, az, px + s0 * dx, py + s0 * dy, pz + s0 * dz,
+                                                 px + s1 * dx, py + s1 * dy, pz + s1 * dz)
+                s0 = s1
 
 
 @njit(cache=True)
@@ -185,17 +192,11 @@ def _exact_moments(vA, fA, nA, vb, fB, nBb, R, pair_a, pair_b, npair, xpt, xpt_p
     buf_e = np.empty(64, np.int64)
     buf_p = np.empty(64, np.int64)
     buf_o = np.empty(64, np.int64)
-    for k in range(npair):
-        ta = pair_a[k]
-        if inpA[ta] == 1:
-            inpA[ta] = 2
-            _edge_inside_parts(vA, fA, ta, 0, bitsA, stateA, idxA, item_piece, crossed, table, order, cr_s, cr_exit,
-                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o, momB)
-        tb = pair_b[k]
-        if inpB[tb] == 1:
-            inpB[tb] = 2
-            _edge_inside_parts(vb, fB, tb, 1, bitsB, stateB, idxB, item_piece, crossed, table, order, cr_s, cr_exit,
-                               cr_pair, cr_other, ox, oy, oz, accA, accB, buf_s, buf_e, buf_p, buf_o, momB)
+    # each side's sums in pair order, as one loop over the pairs taking both sides would
+    _edge_inside_parts(vA, fA, pair_a, npair, inpA, 0, bitsA, stateA, idxA, item_piece, crossed, table, order, cr_s,
+                       cr_exit, cr_pair, cr_other, ox, oy, oz, accA, buf_s, buf_e, buf_p, buf_o, momB)
+    _edge_inside_parts(vb, fB, pair_b, npair, inpB, 1, bitsB, stateB, idxB, item_piece, crossed, table, order, cr_s,
+                       cr_exit, cr_pair, cr_other, ox, oy, oz, accB, buf_s, buf_e, buf_p, buf_o, momB)
     # intersection segments: the crossing points of one pair, contiguous in xpt; the
     # segment runs along nA x nB on A (so A's inside part lies on its left) and back on B
     g = 0
