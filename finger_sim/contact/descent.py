@@ -82,8 +82,8 @@ def _descend(A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair,
     astamp, abox = wA[S_FSTAMP], wA[S_FBOX]
     nvisit = 0
     nleaf = 0
-    stack = np.empty((4096, 2), np.int64)
-    rows = np.empty(ntris_in if use else 0, np.int64)
+    stack = np.empty((1 if use else 4096, 2), np.int64)      # 64 kB: only when descending
+    rows = np.empty(ntris_in if use else 0, np.int32)
     tv = np.empty((6, 3))             # corners of the triangle pair under test
     td = np.empty(6)                  # their distances from the other triangle's plane
     stack[0, 0] = 0

@@ -67,7 +67,7 @@ def _record(mesh, pi, qi, bits, s, leaving):
 @njit(cache=True)
 def _sorted_keys(keys):
     """keys (non-negative int64; the kernel's are < 2^40) sorted ascending by an LSD radix
-    sort, 11 bits a pass.
+    sort, at most 11 bits a pass.
     Equal keys are equal values, so the result is np.sort's; on the few thousand nearly
     sorted keys of a large patch np.sort's quicksort took ~100 us, this ~10."""
     n = keys.shape[0]
@@ -77,22 +77,32 @@ def _sorted_keys(keys):
     for i in range(n):
         if keys[i] > kmax:
             kmax = keys[i]
+    # as few passes of at most 11 bits as kmax needs, their digits equally wide: a pass costs
+    # n plus its 2^width counts (zeroed and summed), and the kernel's keys (vertex or
+    # triangle indices, with a piece and side above) are 12-20 bits wide
+    nbits = 1
+    while (kmax >> nbits) > 0:
+        nbits += 1
+    npass = (nbits + 10) // 11
+    width = (nbits + npass - 1) // npass
+    nd = 1 << width
+    mask = nd - 1
     a = keys.copy()
     b = np.empty(n, np.int64)
-    count = np.empty(2049, np.int64)
+    count = np.empty(nd + 1, np.int64)
     shift = 0
-    while shift < 64 and (kmax >> shift) > 0:
+    for _ in range(npass):
         count[:] = 0
         for i in range(n):
-            count[((a[i] >> shift) & 2047) + 1] += 1
-        for d in range(2048):
+            count[((a[i] >> shift) & mask) + 1] += 1
+        for d in range(nd):
             count[d + 1] += count[d]
         for i in range(n):
-            d = (a[i] >> shift) & 2047
+            d = (a[i] >> shift) & mask
             b[count[d]] = a[i]
             count[d] += 1
         a, b = b, a
-        shift += 11
+        shift += width
     return a
 
 

@@ -8,6 +8,11 @@ from numba import njit
 
 from .keys import _edge_key, _key_first, index_bits
 
+# products, not divisions: a division's latency held up each triangle's sums
+SIXTH = 1.0 / 6.0
+THIRD = 1.0 / 3.0
+TWELFTH = 1.0 / 12.0
+
 
 @njit(cache=True)
 def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
@@ -17,7 +22,7 @@ def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
     ux, uy, uz = ax - ox, ay - oy, az - oz
     vx, vy, vz = px - ox, py - oy, pz - oz
     wx, wy, wz = qx - ox, qy - oy, qz - oz
-    vol = (ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)) / 6.0
+    vol = (ux * (vy * wz - vz * wy) + uy * (vz * wx - vx * wz) + uz * (vx * wy - vy * wx)) * SIXTH
     acc[pc, 0] += vol
     acc[pc, 1] += vol * (ox + 0.25 * (ux + vx + wx))
     acc[pc, 2] += vol * (oy + 0.25 * (uy + vy + wy))
@@ -40,9 +45,9 @@ def _add_surface_moments(mom, pc, ax, ay, az, px, py, pz, qx, qy, qz):
     s0 = 0.5 * (ey * fz - ez * fy)
     s1 = 0.5 * (ez * fx - ex * fz)
     s2 = 0.5 * (ex * fy - ey * fx)
-    gx = (ax + px + qx) / 3.0
-    gy = (ay + py + qy) / 3.0
-    gz = (az + pz + qz) / 3.0
+    gx = (ax + px + qx) * THIRD
+    gy = (ay + py + qy) * THIRD
+    gz = (az + pz + qz) * THIRD
     mom[pc, 0] += gx * s0
     mom[pc, 1] += gx * s1
     mom[pc, 2] += gx * s2
@@ -53,12 +58,12 @@ def _add_surface_moments(mom, pc, ax, ay, az, px, py, pz, qx, qy, qz):
     mom[pc, 7] += gz * s1
     mom[pc, 8] += gz * s2
     Sx, Sy, Sz = 3.0 * gx, 3.0 * gy, 3.0 * gz
-    mxx = (ax * ax + px * px + qx * qx + Sx * Sx) / 12.0
-    myy = (ay * ay + py * py + qy * qy + Sy * Sy) / 12.0
-    mzz = (az * az + pz * pz + qz * qz + Sz * Sz) / 12.0
-    mxy = (ax * ay + px * py + qx * qy + Sx * Sy) / 12.0
-    mxz = (ax * az + px * pz + qx * qz + Sx * Sz) / 12.0
-    myz = (ay * az + py * pz + qy * qz + Sy * Sz) / 12.0
+    mxx = (ax * ax + px * px + qx * qx + Sx * Sx) * TWELFTH
+    myy = (ay * ay + py * py + qy * qy + Sy * Sy) * TWELFTH
+    mzz = (az * az + pz * pz + qz * qz + Sz * Sz) * TWELFTH
+    mxy = (ax * ay + px * py + qx * qy + Sx * Sy) * TWELFTH
+    mxz = (ax * az + px * pz + qx * qz + Sx * Sz) * TWELFTH
+    myz = (ay * az + py * pz + qy * qz + Sy * Sz) * TWELFTH
     for k in range(3):
         sk = s0 if k == 0 else (s1 if k == 1 else s2)
         o = 9 + 6 * k
