@@ -18,7 +18,10 @@ TWELFTH = 1.0 / 12.0
 def _add_cone(acc, pc, ox, oy, oz, ax, ay, az, px, py, pz, qx, qy, qz):
     """Signed cone from O over triangle (a, p, q): acc[pc] += [V, V*centroid (3),
     area vector (3)]. The cones over an oriented closed surface sum to its volume
-    and first moment (divergence theorem)."""
+    and first moment (divergence theorem). Not numba-inlined (inline="always"): inlined, its
+    array argument cost an atomic reference-count increment and decrement per call, in
+    loops over thousands of triangles; as a plain function it costs none (counted by
+    benchmarks/kernel_profile.py --counts)."""
     ux, uy, uz = ax - ox, ay - oy, az - oz
     vx, vy, vz = px - ox, py - oy, pz - oz
     wx, wy, wz = qx - ox, qy - oy, qz - oz
