@@ -251,7 +251,7 @@ def test_cache_gaps_are_lower_bounds_at_their_reference_poses_and_spare_tests():
                 j = it - 2                                    # one-sided nudges, one dof each
                 (t if j < 3 else rv)[j % 3] += 2e-4 if j < 3 else 4e-5
             R = Rotation.from_rotvec(rv).as_matrix()
-            mode, moved = _cache_mode(A, B, R, t + shift, meta)
+            mode, moved = _cache_mode(*A[4:7], *B[4:7], R, t + shift, meta)
             n0, s0 = overlap_pieces(A, B, R, t, 0, ref, d0, 0, *new_leaf_cache())
             n1, s1 = overlap_pieces(A, B, R, t, 0, out, d1, 0, leaves, meta)
             assert (n1, s1) == (n0, s0) and n0 >= 1
@@ -332,7 +332,7 @@ def test_cache_motion_bound_is_the_largest_motion_where_both_meshes_can_be():
     dR = Rotation.from_rotvec([0.0008, -0.0004, 0.0002]).as_matrix()
     pivot = np.array([0.0, 0.0, -0.36])
     R, t = dR @ R0, dR @ (t0 - pivot) + pivot
-    mode, moved = _cache_mode(A, B, R, t, meta)
+    mode, moved = _cache_mode(*A[4:7], *B[4:7], R, t, meta)
     assert mode == 2                                  # CACHE_USE: within the margin
     now = sock.vertices @ R.T + t                     # socket vertices in the ball's frame now
 

@@ -14,7 +14,7 @@ from .layout import (ADAPT_LIFE, ADAPT_RANGE, ADAPT_STEP, CACHE_BASE, CACHE_BUIL
 
 
 @njit(cache=True)
-def _cache_mode(A, B, R, t, meta):
+def _cache_mode(ocA, oaA, ohA, ocB, oaB, ohB, R, t, meta):
     """(mode, moved): CACHE_USE if the recorded triangle pairs still cover every touching
     one, with `moved` (mm) bounding how far any point of B that can touch A now has moved
     relative to A since the recording pose (meta[2:11] R0, meta[11:14] t0): then a pair
@@ -24,13 +24,16 @@ def _cache_mode(A, B, R, t, meta):
     intersection; the point of B now at y was at R0 R^T (y - t) + t0, a displacement affine
     in y whose norm is largest at a corner of that box (`_touch_motion`). The bound holds
     for any meshes and poses; one over the region the recording reached does not (a lump of
-    B more than the margin away can swing in: tests/test_contact.py)."""
+    B more than the margin away can swing in: tests/test_contact.py).
+    The meshes come as their trees' node centres, axes and half extents (`MESH_FIELDS` oc, oa,
+    oh), not as their tuples: numba reference-counts each array of a tuple argument, ~40 a
+    mesh with its working memory, at every call."""
     margin = meta[1]
     if margin <= 0.0:
         return CACHE_OFF, 0.0
     if meta[0] < 0.0:
         return CACHE_BUILD, 0.0
-    moved = _touch_motion(A, B, R, t, meta)
+    moved = _touch_motion(ocA, oaA, ohA, ocB, oaB, ohB, R, t, meta)
     if moved <= margin:
         # the filter may use any bound on the recorded triangles' motion: every pair touching
         # now is recorded. Their box (B's frame, meta[14:20]) is the size of the patch, not
@@ -68,13 +71,11 @@ def _adapt_margin(meta, grow, shrink):
 
 
 @njit(cache=True)
-def _touch_motion(A, B, R, t, meta):
+def _touch_motion(ocA, oaA, ohA, ocB, oaB, ohB, R, t, meta):
     """Largest displacement since the recording pose of a point of B that lies, now, in
     both meshes' root boxes (see `_cache_mode`): the corners of the intersection of A's
     root box and B's root box, both as axis-aligned boxes in A's frame. (Descending to the
     overlapping node pairs tightened it by < 10 % on the finger's pairs and cost 10-400 us.)"""
-    ocA, oaA, ohA = A[4], A[5], A[6]
-    ocB, oaB, ohB = B[4], B[5], B[6]
     box = np.empty(6)
     for i in range(3):
         ca = ocA[0, i]
@@ -119,7 +120,7 @@ def _corner_max(d00, d01, d02, d10, d11, d12, d20, d21, d22, e0, e1, e2, box):
 
 
 @njit(cache=True)
-def _cache_store(B, tris, R, t, nrec, meta):
+def _cache_store(vB, fB, oB, tris, R, t, nrec, meta):
     """Record the pose of the recording descent (or no recording, when it overflowed), as
     the reference pose of every recorded pair's gap, and the box, in B's frame, of B's
     recorded triangles (empty when none is)."""
@@ -133,7 +134,6 @@ def _cache_store(B, tris, R, t, nrec, meta):
         for j in range(3):
             meta[2 + 3 * i + j] = R[i, j]
         meta[11 + i] = t[i]
-    vB, fB, oB = B[0], B[1], B[11]
     for i in range(3):
         meta[14 + i] = 0.0
         meta[17 + i] = 0.0

@@ -105,7 +105,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
     cr_pair, cr_other = wc[S_CR_PAIR], wc[S_CR_OTHER]
     cap = pair_a.shape[0]
     # --- 1. simultaneous OBB-tree descent; exact edge-crossing tests of the triangle pairs
-    mode, moved = _cache_mode(A, B, R, t, meta)
+    mode, moved = _cache_mode(ocA, oaA, ohA, ocB, oaB, ohB, R, t, meta)
     if mode == CACHE_USE:
         ref_nm, slot = _reference_motion(R, t, meta, moved)
     else:
@@ -114,7 +114,7 @@ def overlap_with_derivatives(A, B, R, t, grid_n, out, diag, normal_mode, leaves,
         A, B, R, t, vb, vb_stamp, pair_a, pair_b, xpt, xpt_pair, cr_key, cr_s, cr_exit, cr_pair, cr_other,
         mode, leaves, int(meta[0]), meta[1], ref_nm, slot)
     if mode == CACHE_BUILD:
-        _cache_store(B, leaves, R, t, nrec, meta)
+        _cache_store(vBb, fB, oB, leaves, R, t, nrec, meta)
     diag[0] = nvisit
     diag[1] = nleaf
     diag[2] = npair
