@@ -52,7 +52,10 @@ class _Where:
             if path == key or path.startswith(key + ".") or key.startswith(path + "."):
                 return f"--set {text}"
         if self.overlays is None:
-            self.overlays = [(data, _Checker(str(f), lines)) for f in self.files for data, lines in [read_yaml(f)]]
+            self.overlays = []
+            for f in self.files:
+                data, lines = read_yaml(f)
+                self.overlays.append((data, _Checker(str(f), lines)))
         parts = path.split(".")
         for data, file in reversed(self.overlays):
             node = data
